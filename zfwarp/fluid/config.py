@@ -1,0 +1,73 @@
+"""Scene blocks read by the fluid solver: [fluid], [time], [pressure_solver], [boundary], [damping]."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import option
+
+
+@dataclass(frozen=True)
+class FluidConfig:
+    """Scene block ``[fluid]``: a Newtonian fluid."""
+
+    density_g_cm3: float = option(1.0, doc="mass density rho (g/cm^3)", gt=0.0)
+    viscosity_poise: float = option(0.04, doc="dynamic viscosity mu (P = g/(cm s))", ge=0.0)
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    """Scene block ``[time]``."""
+
+    dt_s: float = option(doc="time step (s)", gt=0.0)
+    end_time_s: float = option(doc="simulated time (s)", gt=0.0)
+    advection: bool = option(True, doc="keep the advective term (Adams-Bashforth 2); false gives Stokes flow")
+
+
+@dataclass(frozen=True)
+class PressureSolverConfig:
+    """Scene block ``[pressure_solver]``: Jacobi-preconditioned conjugate gradients."""
+
+    rtol: float = option(1e-8, doc="relative residual tolerance ||r|| / ||b||", gt=0.0, lt=1.0)
+    max_iterations: int = option(1000, doc="iteration cap of one solve", ge=1)
+    check_every: int = option(10, doc="iterations between convergence checks", ge=1)
+
+
+@dataclass(frozen=True)
+class LumenConfig:
+    """One z face (``[boundary.inlet]`` at z low, ``[boundary.outlet]`` at z high).
+
+    Inside the lumen: prescribed normal traction -p (a pressure boundary), zero tangential velocity.
+    Outside it: a no-slip wall.
+    """
+
+    shape: str = option("full", doc="'full' (the whole face), 'disc' (a circle), or 'none' (all wall)",
+                        choices=("full", "disc", "none"))
+    radius_cm: float = option(0.0, doc="disc radius (cm), for shape = 'disc'", ge=0.0)
+    centre_cm: tuple[float, ...] = option((0.0, 0.0), doc="disc centre (x, y) (cm)", length=2)
+    pressure_mmhg: float = option(0.0, doc="pressure prescribed inside the lumen (mmHg)")
+
+    def __post_init__(self):
+        if self.shape == "disc" and self.radius_cm <= 0.0:
+            raise ValueError("radius_cm must be > 0 for shape = 'disc'")
+
+
+@dataclass(frozen=True)
+class BoundaryConfig:
+    """Scene block ``[boundary]``. The x and y faces are no-slip walls."""
+
+    inlet: LumenConfig = option(default_factory=LumenConfig, doc="z-low face")
+    outlet: LumenConfig = option(default_factory=LumenConfig, doc="z-high face")
+
+
+@dataclass(frozen=True)
+class DampingConfig:
+    """Scene block ``[damping]``: feedback force -kappa u, kappa = coefficient * rho / dt.
+
+    Applied on every face outside a cylinder of radius ``outside_radius_cm`` about the z axis
+    through ``centre_cm`` (the outside of the test chamber); 0 switches it off.
+    """
+
+    outside_radius_cm: float = option(0.0, doc="damp outside this radius (cm); 0 for no damping", ge=0.0)
+    centre_cm: tuple[float, ...] = option((0.0, 0.0), doc="axis position (x, y) (cm)", length=2)
+    coefficient: float = option(0.25, doc="kappa in units of rho/dt", ge=0.0)
