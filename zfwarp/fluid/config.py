@@ -30,7 +30,8 @@ class PressureSolverConfig:
 
     rtol: float = option(1e-8, doc="relative residual tolerance ||r|| / ||b||", gt=0.0, lt=1.0)
     max_iterations: int = option(1000, doc="iteration cap of one solve", ge=1)
-    check_every: int = option(10, doc="iterations between convergence checks", ge=1)
+    check_every: int = option(0, doc="CG iterations between convergence checks; 0: 1 on the CPU, 10 on CUDA",
+                              ge=0)
 
 
 @dataclass(frozen=True)

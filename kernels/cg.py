@@ -1,0 +1,163 @@
+"""Fused Jacobi-preconditioned conjugate gradients for the MAC pressure system (``mac.pressure_*``).
+
+Three kernels per iteration, each one pass over the cells, with the dot products reduced in the
+same pass (block reductions in float64 into a small scalar array ``s``):
+
+    K1 cg_apply:     Ap = A p;                          s[PAP] += p.Ap
+    K2 cg_update:    x += a p;  r -= a Ap  (a = rz/pAp); s[RZ_NEW] += r.D^-1 r;  s[RR] += r.r
+    K3 cg_direction: p = D^-1 r + b p  (b = rz_new/rz)
+
+The step lengths are read from ``s`` inside the kernels, so an iteration needs no host round trip
+and can be captured in a CUDA graph. Slot bookkeeping is done by thread 0 of a kernel that does not
+read the slots it resets: K1 moves RZ_NEW to RZ and clears RZ_NEW and RR; K3 clears PAP.
+z = D^-1 r is never stored (D is the neighbour count, computed in place).
+
+Kernels run over the cells as a flat index padded to a multiple of ``BLOCK`` so that every block
+is full for the tile reductions; the padding threads contribute zero.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from ._overloads import declare_real_overloads
+from .mac import pressure_diagonal, pressure_stencil
+
+BLOCK = 256
+
+# slots of the scalar array s (float64)
+PAP = 0
+RZ = 1
+RZ_NEW = 2
+RR = 3
+BB = 4
+N_SLOTS = 5
+
+
+@wp.func
+def block_add(s: wp.array(dtype=wp.float64), slot: int, value: wp.float64):
+    wp.tile_atomic_add(s, wp.tile_sum(wp.tile(value)), offset=slot)
+
+
+@wp.func
+def cell_of(c: int, n: wp.vec3i):
+    k = c % n[2]
+    ij = c / n[2]
+    return wp.vec3i(ij / n[1], ij % n[1], k)
+
+
+@wp.kernel
+def cg_start(
+    b: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    r: wp.array(dtype=Any),
+    p: wp.array(dtype=Any),
+    n: wp.vec3i,
+    size: int,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    s: wp.array(dtype=wp.float64),
+):
+    """r = b - A x, p = D^-1 r; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r, s[BB] += b.b (s zeroed first)."""
+    c = wp.tid()
+    rz = wp.float64(0.0)
+    rr = wp.float64(0.0)
+    bb = wp.float64(0.0)
+    if c < size:
+        cell = cell_of(c, n)
+        rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+        zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+        r[c] = rc
+        p[c] = zc
+        rz = wp.float64(rc) * wp.float64(zc)
+        rr = wp.float64(rc) * wp.float64(rc)
+        bb = wp.float64(b[c]) * wp.float64(b[c])
+    block_add(s, RZ_NEW, rz)
+    block_add(s, RR, rr)
+    block_add(s, BB, bb)
+
+
+@wp.kernel
+def cg_apply(
+    p: wp.array(dtype=Any),
+    ap: wp.array(dtype=Any),
+    n: wp.vec3i,
+    size: int,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    s: wp.array(dtype=wp.float64),
+):
+    """K1: Ap = A p and s[PAP] += p.Ap."""
+    c = wp.tid()
+    if c == 0:
+        s[RZ] = s[RZ_NEW]
+        s[RZ_NEW] = wp.float64(0.0)
+        s[RR] = wp.float64(0.0)
+    pap = wp.float64(0.0)
+    if c < size:
+        cell = cell_of(c, n)
+        apc = pressure_stencil(p, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+        ap[c] = apc
+        pap = wp.float64(p[c]) * wp.float64(apc)
+    block_add(s, PAP, pap)
+
+
+@wp.kernel
+def cg_update(
+    x: wp.array(dtype=Any),
+    r: wp.array(dtype=Any),
+    p: wp.array(dtype=Any),
+    ap: wp.array(dtype=Any),
+    n: wp.vec3i,
+    size: int,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    s: wp.array(dtype=wp.float64),
+):
+    """K2: x += a p, r -= a Ap with a = rz / pAp; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r."""
+    c = wp.tid()
+    rz = wp.float64(0.0)
+    rr = wp.float64(0.0)
+    if c < size:
+        pap = s[PAP]
+        alpha = wp.float64(0.0)
+        if pap > wp.float64(0.0):
+            alpha = s[RZ] / pap
+        a = type(x[c])(alpha)
+        x[c] = x[c] + a * p[c]
+        rc = r[c] - a * ap[c]
+        r[c] = rc
+        cell = cell_of(c, n)
+        d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+        rr = wp.float64(rc) * wp.float64(rc)
+        rz = rr / d
+    block_add(s, RZ_NEW, rz)
+    block_add(s, RR, rr)
+
+
+@wp.kernel
+def cg_direction(
+    r: wp.array(dtype=Any),
+    p: wp.array(dtype=Any),
+    n: wp.vec3i,
+    size: int,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    s: wp.array(dtype=wp.float64),
+):
+    """K3: p = D^-1 r + b p with b = rz_new / rz."""
+    c = wp.tid()
+    if c == 0:
+        s[PAP] = wp.float64(0.0)
+    if c < size:
+        rz = s[RZ]
+        beta = wp.float64(0.0)
+        if rz > wp.float64(0.0):
+            beta = s[RZ_NEW] / rz
+        cell = cell_of(c, n)
+        d = pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+        rc = r[c]
+        p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
+
+
+declare_real_overloads(cg_start, cg_apply, cg_update, cg_direction)

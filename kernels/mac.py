@@ -1,0 +1,286 @@
+"""Staggered (MAC) grid stencils for the incompressible Navier-Stokes step.
+
+Layout (see zfwarp/grid.py): p[i, j, k] at cell centres; the component along axis a lives on the
+a-faces, an array of shape (n + e_a). Boundaries:
+- x and y faces: no-slip walls.
+- z faces: a lumen mask per face (lumen_lo at k = 0, lumen_hi at k = nz). Inside the lumen the
+  normal traction is -P (the pressure is P on the face) and the tangential velocity is zero; the
+  boundary w-face is an unknown, updated like an interior face with dw/dz = 0 across the
+  boundary. Outside the lumen: a no-slip wall.
+
+Ghost values (``sample``): across a boundary along a component's own (normal) axis the value is
+mirrored, which gives the zero normal gradient used on lumen faces; along a tangential axis the
+ghost is the negated nearest value, which puts zero velocity on the wall halfway between.
+
+The pressure system is scaled by h^2: A p = sum over faces of (p_c - p_n) for interior faces,
+2 (p_c - P) on lumen faces (P moved to the right-hand side), nothing on walls. A is symmetric
+positive (semi-)definite; it is singular only when no face is a lumen.
+
+Every kernel is generic over float32 / float64 (``Any``); the host passes scalars already typed
+as the arrays' scalar type. Overloads for both are declared below so one module build serves both.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from ._overloads import declare_real_overloads
+
+
+@wp.func
+def shifted(idx: wp.vec3i, d: int, s: int):
+    out = idx
+    out[d] = out[d] + s
+    return out
+
+
+@wp.func
+def sample(q: wp.array3d(dtype=Any), axis: int, idx: wp.vec3i, n: wp.vec3i):
+    """Value of the face component stored in ``q`` (normal ``axis``) at face index ``idx``, with ghosts."""
+    sign = type(q[0, 0, 0])(1.0)
+    out = idx
+    for d in range(3):
+        if d == axis:
+            if out[d] < 0:
+                out[d] = -out[d]
+            elif out[d] > n[d]:
+                out[d] = 2 * n[d] - out[d]
+        else:
+            if out[d] < 0:
+                out[d] = -1 - out[d]
+                sign = -sign
+            elif out[d] >= n[d]:
+                out[d] = 2 * n[d] - 1 - out[d]
+                sign = -sign
+    return sign * q[out[0], out[1], out[2]]
+
+
+@wp.func
+def transverse_velocity(qb: wp.array3d(dtype=Any), b: int, a: int, idx: wp.vec3i, n: wp.vec3i):
+    """Component b (stored in qb) averaged to the a-face ``idx``: the four b-faces around it."""
+    s = sample(qb, b, idx, n) + sample(qb, b, shifted(idx, a, -1), n)
+    up = shifted(idx, b, 1)
+    s = s + sample(qb, b, up, n) + sample(qb, b, shifted(up, a, -1), n)
+    return s * type(s)(0.25)
+
+
+@wp.func
+def is_boundary_face(a: int, idx: wp.vec3i, n: wp.vec3i):
+    return idx[a] == 0 or idx[a] == n[a]
+
+
+@wp.func
+def is_open_face(a: int, idx: wp.vec3i, n: wp.vec3i,
+                 lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
+    """True for the faces whose velocity is an unknown: interior faces and lumen faces."""
+    if not is_boundary_face(a, idx, n):
+        return True
+    if a != 2:
+        return False
+    if idx[2] == 0:
+        return lumen_lo[idx[0], idx[1]] != 0
+    return lumen_hi[idx[0], idx[1]] != 0
+
+
+@wp.kernel
+def momentum_predict(
+    q: wp.array3d(dtype=Any),
+    qb: wp.array3d(dtype=Any),
+    qc: wp.array3d(dtype=Any),
+    a: int,
+    b: int,
+    c: int,
+    n: wp.vec3i,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    force: wp.array3d(dtype=Any),
+    damping: wp.array3d(dtype=Any),
+    use_damping: int,
+    adv_prev: wp.array3d(dtype=Any),
+    adv_new_weight: Any,
+    adv_old_weight: Any,
+    dt: Any,
+    inv_h: Any,
+    nu: Any,
+    inv_rho: Any,
+    q_star: wp.array3d(dtype=Any),
+):
+    """q* = q + dt (-AB2 advection + nu lap q + f / rho), damped implicitly; one thread per a-face.
+
+    ``adv_prev`` holds the advective term of the previous step on entry and this step's on exit.
+    """
+    i, j, k = wp.tid()
+    idx = wp.vec3i(i, j, k)
+    zero = type(dt)(0.0)
+    if not is_open_face(a, idx, n, lumen_lo, lumen_hi):
+        q_star[i, j, k] = zero
+        return
+    qc0 = q[i, j, k]
+    lap = type(dt)(-6.0) * qc0
+    adv = zero
+    half = type(dt)(0.5)
+    for d in range(3):
+        qp = sample(q, a, shifted(idx, d, 1), n)
+        qm = sample(q, a, shifted(idx, d, -1), n)
+        lap = lap + qp + qm
+        vel = qc0
+        if d == b:
+            vel = transverse_velocity(qb, b, a, idx, n)
+        elif d == c:
+            vel = transverse_velocity(qc, c, a, idx, n)
+        adv = adv + vel * (qp - qm) * half * inv_h
+    old = adv_prev[i, j, k]
+    adv_prev[i, j, k] = adv
+    rhs = -(adv_new_weight * adv + adv_old_weight * old) + nu * lap * inv_h * inv_h + force[i, j, k] * inv_rho
+    value = qc0 + dt * rhs
+    if use_damping != 0:
+        value = value / (type(dt)(1.0) + dt * damping[i, j, k] * inv_rho)
+    q_star[i, j, k] = value
+
+
+@wp.func
+def lumen_faces(i: int, j: int, k: int, n: wp.vec3i,
+                lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
+    """(is the cell's low z face a lumen face, is its high z face one) as 0/1."""
+    lo = 0
+    hi = 0
+    if k == 0:
+        lo = lumen_lo[i, j]
+    if k == n[2] - 1:
+        hi = lumen_hi[i, j]
+    return wp.vec2i(wp.min(lo, 1), wp.min(hi, 1))
+
+
+@wp.func
+def pressure_diagonal(i: int, j: int, k: int, n: wp.vec3i,
+                      lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
+    """Number of interior neighbours plus 2 per lumen face: the diagonal of A."""
+    count = 0
+    if i > 0:
+        count += 1
+    if i < n[0] - 1:
+        count += 1
+    if j > 0:
+        count += 1
+    if j < n[1] - 1:
+        count += 1
+    if k > 0:
+        count += 1
+    if k < n[2] - 1:
+        count += 1
+    lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
+    return count + 2 * (lumen[0] + lumen[1])
+
+
+@wp.func
+def flat(i: int, j: int, k: int, n: wp.vec3i):
+    return (i * n[1] + j) * n[2] + k
+
+
+@wp.func
+def pressure_stencil(x: wp.array(dtype=Any), i: int, j: int, k: int, n: wp.vec3i,
+                     lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
+    """(A x) at cell (i, j, k), x a flat cell array."""
+    c = flat(i, j, k, n)
+    xc = x[c]
+    s = type(xc)(pressure_diagonal(i, j, k, n, lumen_lo, lumen_hi)) * xc
+    if i > 0:
+        s = s - x[c - n[1] * n[2]]
+    if i < n[0] - 1:
+        s = s - x[c + n[1] * n[2]]
+    if j > 0:
+        s = s - x[c - n[2]]
+    if j < n[1] - 1:
+        s = s - x[c + n[2]]
+    if k > 0:
+        s = s - x[c - 1]
+    if k < n[2] - 1:
+        s = s - x[c + 1]
+    return s
+
+
+@wp.kernel
+def pressure_apply(
+    x: wp.array(dtype=Any),
+    n: wp.vec3i,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    out: wp.array(dtype=Any),
+):
+    """out = A x, A the h^2-scaled negative Laplacian (flat cell arrays)."""
+    i, j, k = wp.tid()
+    out[flat(i, j, k, n)] = pressure_stencil(x, i, j, k, n, lumen_lo, lumen_hi)
+
+
+@wp.kernel
+def pressure_rhs(
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    n: wp.vec3i,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    div_scale: Any,
+    p_lo: Any,
+    p_hi: Any,
+    rhs: wp.array(dtype=Any),
+):
+    """rhs = -div_scale * h div(u*) + 2 P on lumen faces, div_scale = rho h / dt (flat cells)."""
+    i, j, k = wp.tid()
+    div_h = (u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k]) + (w[i, j, k + 1] - w[i, j, k])
+    out = -div_scale * div_h
+    lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
+    two = type(p_lo)(2.0)
+    if lumen[0] != 0:
+        out = out + two * p_lo
+    if lumen[1] != 0:
+        out = out + two * p_hi
+    rhs[flat(i, j, k, n)] = out
+
+
+@wp.kernel
+def project(
+    q_star: wp.array3d(dtype=Any),
+    a: int,
+    n: wp.vec3i,
+    lumen_lo: wp.array2d(dtype=wp.int32),
+    lumen_hi: wp.array2d(dtype=wp.int32),
+    p: wp.array3d(dtype=Any),
+    p_lo: Any,
+    p_hi: Any,
+    grad_scale: Any,
+    q: wp.array3d(dtype=Any),
+):
+    """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P."""
+    i, j, k = wp.tid()
+    idx = wp.vec3i(i, j, k)
+    if not is_open_face(a, idx, n, lumen_lo, lumen_hi):
+        q[i, j, k] = type(p_lo)(0.0)
+        return
+    two = type(p_lo)(2.0)
+    dp = p_lo
+    if idx[a] == 0:
+        dp = two * (p[i, j, k] - p_lo)
+    elif idx[a] == n[a]:
+        dp = two * (p_hi - p[i, j, k - 1])
+    else:
+        lo = shifted(idx, a, -1)
+        dp = p[i, j, k] - p[lo[0], lo[1], lo[2]]
+    q[i, j, k] = q_star[i, j, k] - grad_scale * dp
+
+
+@wp.kernel
+def divergence(
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    inv_h: Any,
+    div: wp.array3d(dtype=Any),
+):
+    """Cell-centred divergence of the face velocity field."""
+    i, j, k = wp.tid()
+    div[i, j, k] = inv_h * ((u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k])
+                            + (w[i, j, k + 1] - w[i, j, k]))
+
+
+declare_real_overloads(momentum_predict, pressure_apply, pressure_rhs, project, divergence)

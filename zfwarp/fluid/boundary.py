@@ -1,0 +1,54 @@
+"""Boundary geometry of the fluid box as plain numpy masks, built from the scene's blocks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..grid import Grid
+from .config import BoundaryConfig, DampingConfig, LumenConfig
+
+
+def lumen_mask(grid: Grid, lumen: LumenConfig) -> np.ndarray:
+    """Which cells of a z face (nx, ny) are open to the pressure boundary (cell centre inside)."""
+    nx, ny, _ = grid.shape
+    if lumen.shape == "full":
+        return np.ones((nx, ny), dtype=bool)
+    if lumen.shape == "none":
+        return np.zeros((nx, ny), dtype=bool)
+    x = grid.cell_centres(0)[:, None] - lumen.centre_cm[0]
+    y = grid.cell_centres(1)[None, :] - lumen.centre_cm[1]
+    return x * x + y * y <= lumen.radius_cm ** 2
+
+
+def outside_cylinder(grid: Grid, axis: int, radius_cm: float, centre_cm) -> np.ndarray:
+    """Which a-faces lie outside the cylinder of ``radius_cm`` about the z axis through ``centre_cm``."""
+    x, y, _ = grid.face_coordinates(axis)
+    r2 = (x[:, None] - centre_cm[0]) ** 2 + (y[None, :] - centre_cm[1]) ** 2
+    mask2d = r2 > radius_cm ** 2
+    return np.broadcast_to(mask2d[:, :, None], grid.face_shape(axis)).copy()
+
+
+@dataclass(frozen=True)
+class FluidBoundary:
+    """Lumen masks of the two z faces and the damping coefficient kappa_d on each face component."""
+
+    lumen_lo: np.ndarray
+    lumen_hi: np.ndarray
+    damping: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # g/(cm^3 s), per face
+
+    @classmethod
+    def from_config(cls, grid: Grid, boundary: BoundaryConfig, damping: DampingConfig,
+                    density_g_cm3: float, dt_s: float) -> "FluidBoundary":
+        kappa = None
+        if damping.outside_radius_cm > 0.0 and damping.coefficient > 0.0:
+            value = damping.coefficient * density_g_cm3 / dt_s
+            kappa = tuple(value * outside_cylinder(grid, a, damping.outside_radius_cm, damping.centre_cm)
+                          for a in range(3))
+        return cls(lumen_mask(grid, boundary.inlet), lumen_mask(grid, boundary.outlet), kappa)
+
+    @property
+    def singular(self) -> bool:
+        """No pressure boundary at all: the pressure is fixed only up to a constant."""
+        return not (self.lumen_lo.any() or self.lumen_hi.any())

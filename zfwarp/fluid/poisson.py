@@ -1,0 +1,123 @@
+"""The pressure Poisson solve: Jacobi-preconditioned conjugate gradients on the MAC cells.
+
+The operator A (h^2-scaled negative Laplacian with the lumen faces as Dirichlet boundaries, walls
+as Neumann) and the fused CG iteration are Warp kernels (``zfwarp.kernels.mac``,
+``zfwarp.kernels.cg``). Warp's own ``warp.optim.linear.cg`` was measured first: on the CPU each of
+its dot products costs about 1 ms whatever the size (a tiled reduction), 2 ms an iteration even on
+a 256-cell grid, where these fused kernels take a few microseconds; see docs/fluid.md.
+
+Convergence: ||r||_2 <= rtol ||b||_2, checked every ``check_every`` iterations (the iteration
+count is therefore a multiple of it). On CUDA a block of ``check_every`` iterations is captured
+once as a CUDA graph and replayed. Every solve's iteration count and relative residual are kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..errors import ConfigError, SolverError
+from ..grid import Grid
+from ..kernels import arrays, cg, mac
+
+# The smallest relative residual float32 CG reaches reliably on these systems.
+FLOAT32_RTOL_FLOOR = 1e-6
+
+
+class PressureSolver:
+    """Solves A solution = rhs for flat cell arrays, warm-started from the current ``solution``."""
+
+    def __init__(self, grid: Grid, lumen_lo: wp.array, lumen_hi: wp.array, real, device: str,
+                 rtol: float = 1e-8, max_iterations: int = 1000, check_every: int = 0,
+                 singular: bool = False):
+        if real == wp.float32 and rtol < FLOAT32_RTOL_FLOOR:
+            raise ConfigError(f"[pressure_solver] rtol = {rtol:g}: float32 CG cannot reach below "
+                              f"{FLOAT32_RTOL_FLOOR:g}; raise rtol or use precision = 'float64'")
+        self.grid = grid
+        self.real = real
+        self.device = device
+        self.is_cuda = wp.get_device(device).is_cuda
+        self.n = wp.vec3i(*grid.shape)
+        self.lumen_lo = lumen_lo
+        self.lumen_hi = lumen_hi
+        self.singular = singular
+        self.rtol = rtol
+        self.max_iterations = max_iterations
+        self.check_every = check_every if check_every > 0 else (10 if self.is_cuda else 1)
+        self.size = grid.n_cells
+        self.padded = -(-self.size // cg.BLOCK) * cg.BLOCK
+        vector = lambda: wp.zeros(self.size, dtype=real, device=device)  # noqa: E731
+        self.rhs = vector()
+        self.solution = vector()
+        self._r, self._p, self._ap = vector(), vector(), vector()
+        self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
+        self._graph = None
+        common = [self.n, self.size, self.lumen_lo, self.lumen_hi, self._s]
+        record = lambda kernel, vectors: wp.launch(  # noqa: E731
+            kernel, dim=self.padded, block_dim=cg.BLOCK, device=device, inputs=vectors + common, record_cmd=True)
+        self._start = record(cg.cg_start, [self.rhs, self.solution, self._r, self._p])
+        self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
+                           record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),
+                           record(cg.cg_direction, [self._r, self._p])]
+        self.iterations: list[int] = []
+        self.residuals: list[float] = []
+
+    def apply(self, x: wp.array, out: wp.array) -> None:
+        """out = A x (flat cell arrays)."""
+        wp.launch(mac.pressure_apply, dim=self.grid.shape, device=self.device,
+                  inputs=[x, self.n, self.lumen_lo, self.lumen_hi, out])
+
+    def _iterate(self, count: int) -> None:
+        for _ in range(count):
+            for cmd in self._iteration:
+                cmd.launch()
+
+    def _iterate_block(self) -> None:
+        """``check_every`` iterations: replayed from a CUDA graph on the GPU."""
+        if not self.is_cuda:
+            self._iterate(self.check_every)
+            return
+        if self._graph is None:
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._iterate(self.check_every)
+            self._graph = capture.graph
+        wp.capture_launch(self._graph)
+
+    def solve(self) -> int:
+        """Solve in place; returns the number of CG iterations."""
+        if self.singular:
+            self._remove_mean(self.rhs)
+        self._s.zero_()
+        self._start.launch()
+        iterations = 0
+        while True:
+            s = self._s.numpy()
+            rr, bb = float(s[cg.RR]), float(s[cg.BB])
+            if not (math.isfinite(rr) and math.isfinite(bb)):
+                raise SolverError(f"pressure solve: the residual is not finite after {iterations} CG iterations "
+                                  "(the velocity field is no longer finite; try a smaller dt)")
+            if bb == 0.0:
+                self.solution.zero_()
+                relative = 0.0
+                break
+            relative = math.sqrt(rr / bb)
+            if relative <= self.rtol:
+                break
+            if iterations >= self.max_iterations:
+                raise SolverError(
+                    f"pressure solve: CG reached the cap of {self.max_iterations} iterations at relative "
+                    f"residual {relative:.3e} > rtol {self.rtol:.1e}; raise [pressure_solver] max_iterations "
+                    "or rtol")
+            self._iterate_block()
+            iterations += self.check_every
+        if self.singular:
+            self._remove_mean(self.solution)
+        self.iterations.append(iterations)
+        self.residuals.append(relative)
+        return iterations
+
+    def _remove_mean(self, x: wp.array) -> None:
+        mean = float(np.mean(x.numpy(), dtype=np.float64))
+        wp.launch(arrays.add_scalar, dim=x.shape[0], inputs=[x, self.real(-mean)], device=self.device)

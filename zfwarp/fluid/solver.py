@@ -1,0 +1,163 @@
+"""The incompressible Navier-Stokes step on the MAC grid (projection method); see docs/fluid.md.
+
+One step from t to t + dt, boundary pressures taken at t + dt:
+1. u* = u + dt (-(3/2 N(u) - 1/2 N(u_old)) + nu lap u + f / rho), damped implicitly by
+   1 / (1 + dt kappa_d / rho) where a damping region is set (N: centred advective form,
+   Adams-Bashforth 2, forward Euler on the first step).
+2. A p = -(rho h^2 / dt) div u* + 2 P_face on lumen faces (Jacobi-preconditioned CG, warm start).
+3. u = u* - (dt / rho) G p.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .config import PressureSolverConfig
+from ..device import real_types
+from ..grid import Grid
+from ..kernels import mac
+from .boundary import FluidBoundary
+from .poisson import PressureSolver
+
+AXES = ((0, 1, 2), (1, 0, 2), (2, 0, 1))  # (component, the other two)
+
+
+@dataclass
+class FluidState:
+    """Velocity (cm/s) on the faces, pressure (dyn/cm^2) at the cells, body force (dyn/cm^3)."""
+
+    velocity: tuple[wp.array, wp.array, wp.array]
+    pressure: wp.array
+    force: tuple[wp.array, wp.array, wp.array]
+    time_s: float = 0.0
+    step: int = 0
+
+
+class FluidSolver:
+    """Owns the fluid state and advances it; the boundary pressures come from the caller each step."""
+
+    def __init__(self, grid: Grid, boundary: FluidBoundary, density_g_cm3: float, viscosity_poise: float,
+                 precision: str, device: str, pressure_solver: PressureSolverConfig, advection: bool = True):
+        self.grid = grid
+        self.boundary = boundary
+        self.device = device
+        self.real, self.np_real = real_types(precision)
+        self.precision = precision
+        self.rho = density_g_cm3
+        self.nu = viscosity_poise / density_g_cm3
+        self.advection = advection
+        self.n = wp.vec3i(*grid.shape)
+        self.lumen_lo = wp.array(boundary.lumen_lo.astype(np.int32), dtype=wp.int32, device=device)
+        self.lumen_hi = wp.array(boundary.lumen_hi.astype(np.int32), dtype=wp.int32, device=device)
+        self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
+                                      rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
+                                      check_every=pressure_solver.check_every, singular=boundary.singular)
+        zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
+        self.state = FluidState(
+            velocity=tuple(zeros(a) for a in range(3)),
+            pressure=self.poisson.solution.reshape(grid.shape),
+            force=tuple(zeros(a) for a in range(3)),
+        )
+        self._q_star = tuple(zeros(a) for a in range(3))
+        self._adv_prev = tuple(zeros(a) for a in range(3))
+        if boundary.damping is None:
+            self._damping = tuple(wp.zeros((1, 1, 1), dtype=self.real, device=device) for _ in range(3))
+        else:
+            self._damping = tuple(wp.array(k.astype(self.np_real), dtype=self.real, device=device)
+                                  for k in boundary.damping)
+
+        self._record_launches()
+
+    @classmethod
+    def from_scene(cls, scene, device: str, command: str = "zfwarp.simulate") -> "FluidSolver":
+        """Build the solver from a scene's [grid], [fluid], [time], [boundary], [damping] blocks."""
+        scene.require("grid", "fluid", "time", command=command)
+        grid = Grid.from_config(scene.grid)
+        boundary = FluidBoundary.from_config(grid, scene.boundary, scene.damping,
+                                             scene.fluid.density_g_cm3, scene.time.dt_s)
+        return cls(grid, boundary, scene.fluid.density_g_cm3, scene.fluid.viscosity_poise, scene.precision,
+                   device, scene.pressure_solver, scene.time.advection)
+
+    # -- the step ---------------------------------------------------------------------------
+    def _record_launches(self) -> None:
+        """Record every launch of a step once; a step then only updates the scalars and replays.
+
+        Replaying a recorded launch skips Warp's per-launch overload resolution and argument
+        packing (measured on the CPU: about 30 us a launch generic, 6 us replayed).
+        """
+        r, h, state = self.real, self.grid.h_cm, self.state
+        q = state.velocity
+        use_damping = 0 if self.boundary.damping is None else 1
+        placeholder = r(0.0)
+        self._momentum = [
+            wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
+                      inputs=[q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi,
+                              state.force[a], self._damping[a], use_damping, self._adv_prev[a],
+                              placeholder, placeholder, placeholder, r(1.0 / h), r(self.nu), r(1.0 / self.rho),
+                              self._q_star[a]])
+            for a, b, c in AXES]
+        self._rhs = wp.launch(mac.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
+                              inputs=[*self._q_star, self.n, self.lumen_lo, self.lumen_hi, placeholder,
+                                      placeholder, placeholder, self.poisson.rhs])
+        self._project = [
+            wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
+                      inputs=[self._q_star[a], a, self.n, self.lumen_lo, self.lumen_hi, state.pressure,
+                              placeholder, placeholder, placeholder, state.velocity[a]])
+            for a in range(3)]
+
+    def max_stable_dt(self) -> float:
+        """The explicit viscous limit h^2 / (6 nu) (infinite for an inviscid fluid)."""
+        return float("inf") if self.nu == 0.0 else self.grid.h_cm ** 2 / (6.0 * self.nu)
+
+    def step(self, dt_s: float, p_lo_dyn_cm2: float, p_hi_dyn_cm2: float) -> int:
+        """Advance by ``dt_s`` with the lumen pressures at the new time; returns CG iterations."""
+        r = self.real
+        state = self.state
+        if not self.advection:
+            weights = (0.0, 0.0)
+        elif state.step == 0:
+            weights = (1.0, 0.0)  # forward Euler until there is a previous advective term
+        else:
+            weights = (1.5, -0.5)
+        for cmd in self._momentum:
+            cmd.set_param_by_name("adv_new_weight", r(weights[0]))
+            cmd.set_param_by_name("adv_old_weight", r(weights[1]))
+            cmd.set_param_by_name("dt", r(dt_s))
+            cmd.launch()
+        p_lo, p_hi = r(p_lo_dyn_cm2), r(p_hi_dyn_cm2)
+        self._rhs.set_param_by_name("div_scale", r(self.rho * self.grid.h_cm / dt_s))
+        self._rhs.set_param_by_name("p_lo", p_lo)
+        self._rhs.set_param_by_name("p_hi", p_hi)
+        self._rhs.launch()
+        iterations = self.poisson.solve()
+        for cmd in self._project:
+            cmd.set_param_by_name("p_lo", p_lo)
+            cmd.set_param_by_name("p_hi", p_hi)
+            cmd.set_param_by_name("grad_scale", r(dt_s / (self.rho * self.grid.h_cm)))
+            cmd.launch()
+        state.time_s += dt_s
+        state.step += 1
+        return iterations
+
+    # -- diagnostics (host copies; for analysis and tests, not the hot path) ------------------
+    def velocity_numpy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return tuple(q.numpy().astype(np.float64) for q in self.state.velocity)
+
+    def pressure_numpy(self) -> np.ndarray:
+        return self.state.pressure.numpy().astype(np.float64)
+
+    def flux_z(self, k: int, mask: np.ndarray | None = None) -> float:
+        """Volume flux (cm^3/s) through the z-face plane k, optionally only over ``mask`` (nx, ny)."""
+        w = self.state.velocity[2].numpy()[:, :, k].astype(np.float64)
+        if mask is not None:
+            w = w * mask
+        return float(w.sum() * self.grid.h_cm ** 2)
+
+    def divergence_numpy(self) -> np.ndarray:
+        div = wp.zeros(self.grid.shape, dtype=self.real, device=self.device)
+        wp.launch(mac.divergence, dim=self.grid.shape, device=self.device,
+                  inputs=[*self.state.velocity, self.real(1.0 / self.grid.h_cm), div])
+        return div.numpy().astype(np.float64)

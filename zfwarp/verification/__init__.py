@@ -1,0 +1,49 @@
+"""Verification problems: each compares the solver with an exact or independent answer.
+
+A problem is a function ``(device, precision, quick) -> list[Row]``; ``quick`` selects the
+smallest sizes (the pytest suite runs those). ``PROBLEMS`` maps names to problems in run order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass
+class Row:
+    name: str
+    device: str
+    precision: str
+    resolution: str
+    error: float
+    tolerance: float
+    order: float | None
+    passed: bool
+    note: str = ""
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+
+def observed_order(errors: list[float], resolutions: list[int]) -> list[float | None]:
+    """Order between each resolution and the one before: log(e0/e1) / log(n1/n0)."""
+    import math
+
+    orders: list[float | None] = [None]
+    for (e0, n0), (e1, n1) in zip(zip(errors, resolutions), zip(errors[1:], resolutions[1:])):
+        orders.append(math.log(e0 / e1) / math.log(n1 / n0) if e0 > 0 and e1 > 0 else None)
+    return orders
+
+
+def problems():
+    from . import fluid_problems
+
+    return {
+        "poisson": fluid_problems.poisson,
+        "divergence": fluid_problems.divergence,
+        "duct_poiseuille": fluid_problems.duct_poiseuille,
+        "duct_startup": fluid_problems.duct_startup,
+        "manufactured_flow": fluid_problems.manufactured_flow,
+        "damping": fluid_problems.damping,
+        "cpu_gpu_agreement": fluid_problems.cpu_gpu_agreement,
+    }

@@ -1,0 +1,85 @@
+"""``python -m zfwarp.verify``: run the verification problems and print (and save) their table.
+
+    python -m zfwarp.verify [--device cpu|cuda] [--precision float64,float32] [--only NAME,...]
+                            [--quick] [--json FILE]
+
+Exit code 0 when every row passed, 1 when one failed, 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .cli import run
+from .errors import ConfigError
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.verify", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser.add_argument("--precision", default="float64,float32", help="comma-separated list (default both)")
+    parser.add_argument("--only", default="", help="comma-separated problem names (default all)")
+    parser.add_argument("--quick", action="store_true", help="smallest sizes only (what the tests run)")
+    parser.add_argument("--json", type=Path, help="also write the rows to this JSON file")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
+    return parser.parse_args(argv)
+
+
+def format_table(rows) -> str:
+    head = f"{'problem':<18} {'device':<8} {'precision':<9} {'resolution':<11} {'error':>10} {'tolerance':>10} " \
+           f"{'order':>6}  result"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        order = "" if r.order is None else f"{r.order:.2f}"
+        lines.append(f"{r.name:<18} {r.device:<8} {r.precision:<9} {r.resolution:<11} {r.error:>10.3e} "
+                     f"{r.tolerance:>10.1e} {order:>6}  {'pass' if r.passed else 'FAIL'}  {r.note}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    from .device import device_description, resolve_device
+    from .verification import problems
+
+    device = resolve_device(args.device)
+    available = problems()
+    names = [n for n in args.only.split(",") if n] or list(available)
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        raise ConfigError(f"--only {unknown[0]}: no such problem (expected one of: {', '.join(available)})")
+    precisions = [p for p in args.precision.split(",") if p]
+    for p in precisions:
+        if p not in ("float32", "float64"):
+            raise ConfigError(f"--precision {p}: expected float32 or float64")
+    if args.json and args.json.exists() and not args.overwrite:
+        raise ConfigError(f"--json {args.json}: the file exists (pass --overwrite to replace it)")
+    rows = []
+    started = time.perf_counter()
+    for name in names:
+        for precision in (["float64"] if name == "cpu_gpu_agreement" else precisions):
+            t0 = time.perf_counter()
+            new_rows = available[name](device, precision, args.quick)
+            if not new_rows:
+                print(f"{name}: skipped (needs a CUDA device)", file=sys.stderr)
+            rows += new_rows
+            print(f"  {name} [{precision}] {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    print(format_table(rows))
+    failed = [r for r in rows if not r.passed]
+    print(f"{len(rows) - len(failed)} passed, {len(failed)} failed "
+          f"({device_description(device)}, {time.perf_counter() - started:.0f} s)")
+    if args.json:
+        report = {"zfwarp": __version__, "device": device_description(device), "host": platform.node(),
+                  "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "rows": [r.as_json() for r in rows]}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    run(main, "zfwarp.verify")
