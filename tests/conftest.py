@@ -1,0 +1,20 @@
+import subprocess
+import sys
+
+import pytest
+import warp as wp
+
+import zfwarp.kernels  # noqa: F401  (Warp options before any use)
+
+wp.init()
+DEVICES = ["cpu"] + (["cuda"] if wp.is_cuda_available() else [])
+
+
+@pytest.fixture(params=DEVICES)
+def device(request):
+    return request.param
+
+
+def run_command(*args, cwd=None):
+    """Run ``python -m zfwarp.<args>``; returns the CompletedProcess (text)."""
+    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=600)

@@ -1,0 +1,65 @@
+"""Single kernels against numpy / scipy references."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from zfwarp.fluid.boundary import FluidBoundary, lumen_mask
+from zfwarp.fluid.config import LumenConfig, PressureSolverConfig
+from zfwarp.fluid.solver import FluidSolver
+from zfwarp.grid import Grid
+from zfwarp.kernels import mac
+from zfwarp.verification.fluid_problems import reference_pressure_matrix
+
+GRID = Grid((6, 7, 9), 2.0e-3, (-6.0e-3, -7.0e-3, 0.0))
+
+
+def _lumens():
+    disc = lumen_mask(GRID, LumenConfig(shape="disc", radius_cm=5.0e-3))
+    return disc, np.ones(GRID.shape[:2], bool)
+
+
+def test_disc_lumen_is_the_cells_inside_the_circle():
+    disc, _ = _lumens()
+    x, y = GRID.cell_centres(0), GRID.cell_centres(1)
+    inside = np.hypot(*np.meshgrid(x, y, indexing="ij")) <= 5.0e-3
+    assert np.array_equal(disc, inside) and 0 < disc.sum() < disc.size
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_pressure_operator_matches_scipy_assembly(device, precision):
+    lo, hi = _lumens()
+    real = wp.float64 if precision == "float64" else wp.float32
+    x = np.random.default_rng(0).standard_normal(GRID.n_cells)
+    out = wp.zeros(GRID.n_cells, dtype=real, device=device)
+    wp.launch(mac.pressure_apply, dim=GRID.shape, device=device,
+              inputs=[wp.array(x, dtype=real, device=device), wp.vec3i(*GRID.shape),
+                      wp.array(lo.astype(np.int32), dtype=wp.int32, device=device),
+                      wp.array(hi.astype(np.int32), dtype=wp.int32, device=device), out])
+    expected = reference_pressure_matrix(GRID.shape, lo, hi) @ x
+    tol = 1e-12 if precision == "float64" else 1e-5
+    np.testing.assert_allclose(out.numpy(), expected, rtol=0, atol=tol * np.abs(expected).max())
+
+
+def test_divergence_matches_numpy(device):
+    lo, hi = _lumens()
+    solver = FluidSolver(GRID, FluidBoundary(lo, hi), 1.0, 0.04, "float64", device, PressureSolverConfig())
+    rng = np.random.default_rng(1)
+    fields = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
+    for q, f in zip(solver.state.velocity, fields):
+        q.assign(f)
+    expected = (np.diff(fields[0], axis=0) + np.diff(fields[1], axis=1) + np.diff(fields[2], axis=2)) / GRID.h_cm
+    np.testing.assert_allclose(solver.divergence_numpy(), expected, rtol=1e-12, atol=1e-9)
+
+
+def test_force_on_fluid_at_rest_gives_dt_f_over_rho_before_projection(device):
+    """With u = 0 the predictor is u* = dt f / rho on open faces and 0 on walls (checked via the
+    projected field of a gradient-free force: a uniform w force in a duct open at both ends)."""
+    full = np.ones(GRID.shape[:2], bool)
+    solver = FluidSolver(GRID, FluidBoundary(full, full), 2.0, 0.0, "float64", device,
+                         PressureSolverConfig(rtol=1e-12))
+    solver.state.force[2].fill_(3.0)
+    solver.step(1e-4, 0.0, 0.0)
+    u, v, w = solver.velocity_numpy()
+    np.testing.assert_allclose(w, 1e-4 * 3.0 / 2.0, rtol=1e-12)
+    assert np.abs(u).max() < 1e-14 and np.abs(v).max() < 1e-14

@@ -1,0 +1,207 @@
+"""``python -m zfwarp.bench``: kernel microbenchmarks of the fluid step.
+
+    python -m zfwarp.bench [--device cpu|cuda] [--cells NX,NY,NZ] [--precision float32|float64]
+                           [--repeat N] [--json FILE]
+
+Times, after warm-up: a device-to-device copy (the measured bandwidth every other line is compared
+with), one CG iteration, one full pressure solve, and one fluid step, on the paper's fine grid
+(104 x 104 x 256) on CUDA and a 32 x 32 x 64 grid on the CPU by default. For each: milliseconds,
+the bytes it must move at the least, the effective bandwidth (bytes / time) and its fraction of the
+copy bandwidth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .cli import run
+from .errors import ConfigError
+
+PAPER_CELLS = (104, 104, 256)
+CPU_CELLS = (32, 32, 64)
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser.add_argument("--cells", help="grid as NX,NY,NZ (default 104,104,256 on CUDA, 32,32,64 on the CPU)")
+    parser.add_argument("--precision", default="float32", choices=("float32", "float64"))
+    parser.add_argument("--repeat", type=int, default=0, help="timed repetitions (default 50 CUDA, 5 CPU)")
+    parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
+    args = parser.parse_args(argv)
+    if args.cells:
+        try:
+            cells = tuple(int(c) for c in args.cells.split(","))
+        except ValueError:
+            cells = ()
+        if len(cells) != 3 or min(cells) < 2:
+            raise ConfigError(f"--cells {args.cells}: expected three integers >= 2, e.g. 104,104,256")
+        args.cells = cells
+    if args.json and args.json.exists() and not args.overwrite:
+        raise ConfigError(f"--json {args.json}: the file exists (pass --overwrite to replace it)")
+    return args
+
+
+class Timer:
+    """Mean milliseconds of ``fn`` over ``repeat`` calls after one warm-up call (CUDA events on GPU)."""
+
+    def __init__(self, device: str):
+        import warp as wp
+
+        self.wp = wp
+        self.device = device
+        self.is_cuda = wp.get_device(device).is_cuda
+
+    def __call__(self, fn, repeat: int) -> float:
+        wp = self.wp
+        fn()
+        wp.synchronize_device(self.device)
+        if self.is_cuda:
+            start, end = wp.Event(self.device, enable_timing=True), wp.Event(self.device, enable_timing=True)
+            wp.record_event(start)
+            for _ in range(repeat):
+                fn()
+            wp.record_event(end)
+            wp.synchronize_device(self.device)
+            return wp.get_event_elapsed_time(start, end) / repeat
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            fn()
+        wp.synchronize_device(self.device)
+        return 1e3 * (time.perf_counter() - t0) / repeat
+
+
+def _bench_scene(cells, precision: str):
+    """A tube-like fluid scene on the given grid: disc lumens, damping outside, h = 5 um."""
+    from .config import parse_section
+    from .scene import Scene
+
+    h = 5.0e-4
+    nx, ny, nz = cells
+    radius = 0.35 * min(nx, ny) * h
+    lumen = {"shape": "disc", "radius_cm": radius}
+    table = {
+        "name": "bench", "precision": precision,
+        "grid": {"cells": list(cells), "h_cm": h, "origin_cm": [-nx * h / 2, -ny * h / 2, 0.0]},
+        "fluid": {"density_g_cm3": 1.0, "viscosity_poise": 0.04},
+        "time": {"dt_s": 5.0e-7, "end_time_s": 1.0},
+        "pressure_solver": {"rtol": 1e-6 if precision == "float32" else 1e-8, "max_iterations": 5000},
+        "boundary": {"inlet": {**lumen, "pressure_mmhg": 1.0}, "outlet": {**lumen, "pressure_mmhg": 0.0}},
+        "damping": {"outside_radius_cm": radius},
+    }
+    return parse_section(Scene, table, "<bench>")
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    import warp as wp
+
+    from .device import device_description, resolve_device, real_types
+    from .fluid.solver import FluidSolver
+    from .units import mmhg_to_dyn_cm2
+
+    device = resolve_device(args.device)
+    is_cuda = wp.get_device(device).is_cuda
+    cells = args.cells or (PAPER_CELLS if is_cuda else CPU_CELLS)
+    repeat = args.repeat or (50 if is_cuda else 5)
+    real, np_real = real_types(args.precision)
+    word = np.dtype(np_real).itemsize
+    n_cells = int(np.prod(cells))
+    timer = Timer(device)
+    rows = []
+
+    def record(name: str, ms: float, bytes_moved: float | None, note: str = ""):
+        gbs = None if bytes_moved is None else bytes_moved / (ms * 1e-3) / 1e9
+        rows.append({"name": name, "ms": ms, "bytes": bytes_moved, "gb_s": gbs, "note": note})
+
+    # the reference: a plain copy of a cell array, read once and written once
+    src = wp.zeros(n_cells * 8, dtype=real, device=device)
+    dst = wp.zeros_like(src)
+    ms = timer(lambda: wp.copy(dst, src), repeat)
+    record("copy", ms, 2 * src.size * word, "device-to-device copy of 8 cell arrays")
+    copy_gbs = rows[-1]["gb_s"]
+
+    scene = _bench_scene(cells, args.precision)
+    solver = FluidSolver.from_scene(scene, device, command="zfwarp.bench")
+    p_in = mmhg_to_dyn_cm2(1.0)
+    dt = scene.time.dt_s
+    for _ in range(3):
+        solver.step(dt, p_in, 0.0)
+    poisson = solver.poisson
+
+    # one CG iteration: K1 reads p, writes Ap; K2 reads x, p, r, Ap, writes x, r; K3 reads r, p, writes p
+    block = 10
+    if is_cuda:
+        with wp.ScopedCapture(device=device) as capture:
+            poisson._iterate(block)
+        graph = capture.graph
+        ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
+    else:
+        ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
+    record("cg_iteration", ms, 11 * n_cells * word, "3 fused kernels, Jacobi preconditioner")
+
+    # a full pressure solve from a zero guess on the right-hand side of a real step
+    rhs = poisson.rhs.numpy().copy()
+    rhs[:] = np.random.default_rng(0).standard_normal(rhs.size)
+
+    def cold_solve():
+        poisson.solution.zero_()
+        poisson.rhs.assign(rhs)
+        poisson.solve()
+
+    ms = timer(cold_solve, max(1, repeat // 10))
+    iterations = poisson.iterations[-1]
+    record("pressure_solve", ms, iterations * 11 * n_cells * word,
+           f"random right-hand side, zero start, rtol {poisson.rtol:g}: {iterations} iterations")
+
+    # one fluid step (warm-started CG, as in a run)
+    solver.poisson.solution.zero_()
+    for _ in range(3):
+        solver.step(dt, p_in, 0.0)
+    before = len(poisson.iterations)
+    ms = timer(lambda: solver.step(dt, p_in, 0.0), repeat)
+    step_iterations = float(np.mean(poisson.iterations[before:]))
+    face = sum(int(np.prod(solver.grid.face_shape(a))) for a in range(3))
+    # predictor: per component read q, two transverse fields, force, damping, adv_prev; write adv_prev, q*
+    # rhs: read u*, v*, w*, write rhs; projection: read q*, p, write q
+    step_bytes = (8 * face + 4 * n_cells + 2 * face + n_cells + step_iterations * 11 * n_cells) * word
+    record("fluid_step", ms, step_bytes, f"duct with disc lumens and damping; {step_iterations:.1f} CG iterations")
+
+    for row in rows:
+        row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs
+    report = {"zfwarp": __version__, "commit": _git_commit(), "device": device_description(device),
+              "host": platform.node(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "precision": args.precision,
+              "cells": list(cells), "repeat": repeat, "command": "python -m zfwarp.bench " + " ".join(argv or []),
+              "rows": rows}
+    print(f"zfwarp.bench on {report['device']}, {cells[0]}x{cells[1]}x{cells[2]} cells, {args.precision}")
+    print(f"{'kernel':<16} {'ms':>10} {'MB moved':>10} {'GB/s':>9} {'of copy':>8}  note")
+    for row in rows:
+        mb = "" if row["bytes"] is None else f"{row['bytes'] / 1e6:.1f}"
+        gbs = "" if row["gb_s"] is None else f"{row['gb_s']:.1f}"
+        frac = "" if row["fraction_of_copy"] is None else f"{row['fraction_of_copy']:.0%}"
+        print(f"{row['name']:<16} {row['ms']:>10.4f} {mb:>10} {gbs:>9} {frac:>8}  {row['note']}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    run(main, "zfwarp.bench")
