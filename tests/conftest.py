@@ -15,6 +15,9 @@ def device(request):
     return request.param
 
 
-def run_command(*args, cwd=None):
-    """Run ``python -m zfwarp.<args>``; returns the CompletedProcess (text)."""
-    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+@pytest.fixture
+def run_module():
+    """Run ``python -m <args>`` in a subprocess; returns the CompletedProcess (text)."""
+    def run(*args, cwd=None):
+        return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return run

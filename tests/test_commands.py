@@ -1,0 +1,49 @@
+"""The command-line entry points, run as a user runs them."""
+
+import json
+
+import h5py
+import numpy as np
+
+
+def test_simulate_default_scene_writes_results_and_refuses_to_overwrite(tmp_path, run_module):
+    out = tmp_path / "run"
+    result = run_module("zfwarp.simulate", "--device", "cpu", "--out", str(out), "--steps", "200", "--no-progress")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 200 and summary["scene"] == "duct"
+    with h5py.File(out / "timeseries.h5") as f:
+        q_in, q_out = f["q_inlet_ml_s"][:], f["q_outlet_ml_s"][:]
+    # incompressible: what enters leaves, at every sample, to the scene's CG tolerance (rtol 1e-8)
+    np.testing.assert_allclose(q_in, q_out, rtol=1e-6)
+    # after 200 of 1072 steps the duct is still accelerating towards the exact steady flow
+    assert 0.5 < summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] < 1.0
+    again = run_module("zfwarp.simulate", "--out", str(out), "--steps", "5", "--no-progress")
+    assert again.returncode == 2 and "--overwrite" in again.stderr and "Traceback" not in again.stderr
+    assert json.loads((out / "summary.json").read_text())["steps"] == 200
+
+
+def test_verify_writes_the_rows_it_prints(tmp_path, run_module):
+    path = tmp_path / "verify.json"
+    result = run_module("zfwarp.verify", "--quick", "--only", "poisson,damping", "--precision", "float64",
+                        "--json", str(path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    rows = json.loads(path.read_text())["rows"]
+    assert {r["name"] for r in rows} == {"poisson", "damping"}
+    assert all(r["passed"] and r["error"] <= r["tolerance"] for r in rows)
+    assert set(rows[0]) >= {"name", "device", "precision", "resolution", "error", "tolerance", "order", "passed"}
+    assert "3 passed, 0 failed" in result.stdout
+
+
+def test_verify_rejects_an_unknown_problem(run_module):
+    result = run_module("zfwarp.verify", "--only", "nonsense")
+    assert result.returncode == 2 and "no such problem" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bench_runs_on_a_small_grid(tmp_path, run_module):
+    path = tmp_path / "bench.json"
+    result = run_module("zfwarp.bench", "--cells", "8,8,16", "--repeat", "2", "--json", str(path))
+    assert result.returncode == 0, result.stderr
+    rows = {r["name"]: r for r in json.loads(path.read_text())["rows"]}
+    assert set(rows) == {"copy", "cg_iteration", "pressure_solve", "fluid_step"}
+    assert all(r["ms"] > 0 for r in rows.values())
