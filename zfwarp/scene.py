@@ -14,6 +14,7 @@ from pathlib import Path
 from .config import ConfigError, config_hash, option, parse_section, read_toml
 from .fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
 from .grid import GridConfig
+from .valve.config import TubeConfig, ValveConfig
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,8 @@ class Scene:
                                                    doc="[pressure_solver] Jacobi-preconditioned CG")
     boundary: BoundaryConfig = option(default_factory=BoundaryConfig, doc="[boundary] inlet and outlet lumens")
     damping: DampingConfig = option(default_factory=DampingConfig, doc="[damping] feedback damping regions")
+    valve: ValveConfig | None = option(None, doc="[valve] design-based elasticity of the valve (zfwarp.valve)")
+    tube: TubeConfig | None = option(None, doc="[tube] the Lagrangian test chamber around the valve")
 
     # Set by load_scene, not read from the file.
     source: str = ""

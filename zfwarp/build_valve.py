@@ -1,0 +1,140 @@
+"""``python -m zfwarp.build_valve``: build the valve and its test chamber from a scene.
+
+    python -m zfwarp.build_valve [--config FILE] [--out DIR] [--overwrite]
+
+Design-based elasticity (docs/valve.md): the loaded valve, its derived material law, the open
+p = 0 configuration, layers and the tube. Writes DIR/model.h5 (the structure the FSI reads),
+DIR/leaflets_loaded.vtp, DIR/leaflets_open.vtp, DIR/tube.vtp, DIR/leaflets_loaded.png,
+DIR/leaflets_open.png and DIR/model_summary.json. Everything is written into a temporary
+directory first and moved into place only when the whole build has succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .cli import run
+from .config import as_dict
+from .errors import ConfigError
+from .output import write_json
+from .scene import load_scene
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml"
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.build_valve", description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
+                        help="scene file with a [valve] block (default configs/zebrafish.toml)")
+    parser.add_argument("--out", type=Path, help="output directory (default: a new runs/valve-<scene>-<date>-<time>)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the results in an existing --out")
+    parser.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
+    return parser.parse_args(argv)
+
+
+def _check_out(path: Path, overwrite: bool) -> None:
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"--out {path}: exists and is not a directory")
+    if path.is_dir() and any(path.iterdir()) and not overwrite:
+        raise ConfigError(f"--out {path}: already holds results (pass --overwrite to replace them)")
+
+
+def write_outputs(built, directory: Path, pictures: bool) -> dict:
+    """All files of a build into ``directory``; returns the time each writer took."""
+    from .valve.model import KIND_TUBE, save_h5, write_vtp
+    times = {}
+    start = time.perf_counter()
+    model, mesh = built.model, built.mesh
+    save_h5(model, directory / "model.h5")
+    times["write_h5_s"] = round(time.perf_counter() - start, 3)
+
+    start = time.perf_counter()
+    grid_links = built.law.links[built.law.has_law]
+    est = built.estimate
+    per_point = {"stress_circ": est.stress_circ.ravel(), "stress_radial": est.stress_radial.ravel(),
+                 "tangent_modulus_circ": est.modulus_circ.ravel(), "tangent_modulus_radial": est.modulus_radial.ravel(),
+                 "j": mesh.jk[:, 0], "k": mesh.jk[:, 1], "fixed": mesh.fixed.astype(np.uint8)}
+    cells = {"direction": built.law.direction[built.law.has_law],
+             "rest_length_cm": built.law.rest[built.law.has_law], "kappa_dyn": built.law.kappa[built.law.has_law]}
+    write_vtp(directory / "leaflets_loaded.vtp", built.x_loaded, grid_links, per_point, cells)
+    write_vtp(directory / "leaflets_open.vtp", built.x_open, grid_links,
+              {k: per_point[k] for k in ("j", "k", "fixed")}, cells)
+    tube = model.point_kind == KIND_TUBE
+    if tube.any():
+        first = int(np.flatnonzero(tube)[0])
+        ends = model.link_ends[(model.link_ends[:, 0] >= first)] - first
+        write_vtp(directory / "tube.vtp", model.points_cm[tube], ends)
+    times["write_vtp_s"] = round(time.perf_counter() - start, 3)
+
+    if pictures:
+        from .valve.pictures import render_leaflets
+        start = time.perf_counter()
+        grid = lambda x: x.reshape(mesh.n, mesh.k_max, 3)
+        render_leaflets(directory / "leaflets_loaded.png", grid(built.x_loaded),
+                        f"loaded (closed) valve, p = {built.summary['pressure_mmhg']:.3g} mmHg",
+                        np.log10(np.maximum(est.modulus_circ, 1.0)), "log10 circ. tangent modulus")
+        render_leaflets(directory / "leaflets_open.png", grid(built.x_open), "open valve, p = 0 (FSI start)")
+        times["pictures_s"] = round(time.perf_counter() - start, 3)
+    return times
+
+
+def report(summary: dict) -> str:
+    """The summary's numbers beside the paper's and the authors' code's."""
+    paper, authors = summary["reference_paper"], summary["reference_authors_code"]
+    n = summary["n_circumferential"]
+    rows = [("free_edge_length_um", "free edge length (um)"), ("leaflet_height_um", "leaflet height (um)"),
+            ("mean_tangent_modulus_circ", "mean tangent modulus circ. (dyn/cm^2)"),
+            ("mean_tangent_modulus_radial", "mean tangent modulus radial (dyn/cm^2)"),
+            ("mean_stress_circ", "mean stress circ. (dyn/cm^2)"), ("mean_stress_radial", "mean stress radial (dyn/cm^2)")]
+    fmt = lambda v: "-" if v is None else f"{v:.4g}"
+    lines = [f"{'quantity':40s} {'zfwarp':>11s} {'authors N=' + str(n):>14s} {'paper':>11s}"]
+    for key, label in rows:
+        lines.append(f"{label:40s} {fmt(summary[key]):>11s} {fmt(authors.get(key)):>14s} {fmt(paper.get(key)):>11s}")
+    lines.append("(the paper's moduli are not reproduced by the authors' own code; see docs/valve.md)")
+    for stage in ("loaded", "open"):
+        lines.append(f"{stage} solve: ||F||_2 = {summary['residual_' + stage]:.2e} dyn after "
+                     f"{summary['newton_iterations_' + stage]} Newton iterations")
+    lines.append(f"points {summary['n_points']}, links {summary['n_links']}, targets {summary['n_targets']}")
+    lines.append("stage times (s): " + ", ".join(f"{k} {v:.2f}" for k, v in summary["stage_times_s"].items())
+                 + f"; build total {summary['total_time_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    scene = load_scene(args.config)
+    scene.require("valve", command="zfwarp.build_valve")
+    out = args.out or Path("runs") / f"valve-{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    _check_out(out, args.overwrite)
+
+    from .valve.build import build_valve
+    built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
+    built.summary.update({"scene": scene.name, "scene_file": str(args.config), "scene_hash": scene.hash,
+                          "pressure_mmhg": scene.valve.pressure_mmhg, "valve": as_dict(scene.valve),
+                          "tube": as_dict(scene.tube) if scene.tube else None})
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    try:
+        built.summary["stage_times_s"].update(write_outputs(built, staging, not args.no_pictures))
+        write_json(staging / "model_summary.json", built.summary)
+        _check_out(out, args.overwrite)
+        if out.exists():
+            shutil.rmtree(out)
+        staging.rename(out)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging)
+    print(report(built.summary))
+    print(f"wrote {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    run(main, "python -m zfwarp.build_valve")
