@@ -78,7 +78,7 @@ def write_outputs(built, directory: Path, pictures: bool) -> dict:
         grid = lambda x: x.reshape(mesh.n, mesh.k_max, 3)
         render_leaflets(directory / "leaflets_loaded.png", grid(built.x_loaded),
                         f"loaded (closed) valve, p = {built.summary['pressure_mmhg']:.3g} mmHg",
-                        np.log10(np.maximum(est.modulus_circ, 1.0)), "log10 circ. tangent modulus")
+                        est.modulus_circ, "circ. tangent modulus (dyn/cm^2)")
         render_leaflets(directory / "leaflets_open.png", grid(built.x_open), "open valve, p = 0 (FSI start)")
         times["pictures_s"] = round(time.perf_counter() - start, 3)
     return times

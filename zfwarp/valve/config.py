@@ -62,6 +62,8 @@ class ValveConfig:
 
     def __post_init__(self):
         n, nl = self.n_circumferential, self.n_leaflets
+        if nl != 2:   # ``choices`` is not checked for numbers by the parser, so here
+            raise ValueError(f"n_leaflets = {nl!r}: expected 2 (only the bicuspid open configuration is built)")
         if n % (2 * nl) != 0:
             raise ValueError(f"n_circumferential = {n}: expected a multiple of 2 x n_leaflets = {2 * nl} "
                              "(each leaflet needs an even number of columns)")
