@@ -102,7 +102,7 @@ def report(summary: dict) -> str:
                      f"{summary['newton_iterations_' + stage]} Newton iterations")
     lines.append(f"points {summary['n_points']}, links {summary['n_links']}, targets {summary['n_targets']}")
     lines.append("stage times (s): " + ", ".join(f"{k} {v:.2f}" for k, v in summary["stage_times_s"].items())
-                 + f"; build total {summary['total_time_s']:.1f} s")
+                 + f"; construction {summary['build_time_s']:.1f} s, with output {summary['total_time_s']:.1f} s")
     return "\n".join(lines)
 
 
@@ -123,6 +123,7 @@ def main(argv=None) -> int:
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
         built.summary["stage_times_s"].update(write_outputs(built, staging, not args.no_pictures))
+        built.summary["total_time_s"] = round(sum(built.summary["stage_times_s"].values()), 3)
         write_json(staging / "model_summary.json", built.summary)
         _check_out(out, args.overwrite)
         if out.exists():

@@ -121,7 +121,7 @@ def summarize(built: ValveBuild, valve: ValveConfig, times: dict) -> dict:
         "n_points": built.model.n_points, "n_links": built.model.n_links, "n_targets": built.model.n_targets,
         "n_leaflet_points": int((built.model.point_kind == KIND_LEAFLET).sum()),
         "n_tube_points": int((built.model.point_kind == KIND_TUBE).sum()),
-        "stage_times_s": times, "total_time_s": round(sum(times.values()), 3),
+        "stage_times_s": times, "build_time_s": round(sum(times.values()), 3),
         "solves": {"loaded": _record_summary(loaded), "open": _record_summary(opened)},
         "reference_paper": PAPER, "reference_authors_code": AUTHORS_CODE.get(built.mesh.n, {}),
     }
