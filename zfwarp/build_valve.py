@@ -29,7 +29,8 @@ DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.build_valve", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.build_valve", description="Build the valve and its test chamber from a scene "
+                                     "(design-based elasticity; see docs/valve.md).")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
                         help="scene file with a [valve] block (default configs/zebrafish.toml)")
     parser.add_argument("--out", type=Path, help="output directory (default: a new runs/valve-<scene>-<date>-<time>)")
@@ -100,6 +101,8 @@ def report(summary: dict) -> str:
     for stage in ("loaded", "open"):
         lines.append(f"{stage} solve: ||F||_2 = {summary['residual_' + stage]:.2e} dyn after "
                      f"{summary['newton_iterations_' + stage]} Newton iterations")
+    lines.append(f"open valve with its free edge released (the FSI start): ||F||_2 = "
+                 f"{summary['residual_open_released']:.2e} dyn, not an equilibrium (model.md 4)")
     lines.append(f"points {summary['n_points']}, links {summary['n_links']}, targets {summary['n_targets']}")
     lines.append("stage times (s): " + ", ".join(f"{k} {v:.2f}" for k, v in summary["stage_times_s"].items())
                  + f"; construction {summary['build_time_s']:.1f} s, with output {summary['total_time_s']:.1f} s")

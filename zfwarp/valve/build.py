@@ -12,7 +12,7 @@ from ..config import config_hash
 from .config import TubeConfig, ValveConfig
 from .constitutive import LeafletLaw, StressEstimate, derive_law, estimate_stress, free_edge_length, leaflet_height
 from .design import active, design_links, solve_loaded
-from .equilibrium import SolveRecord
+from .equilibrium import ExponentialLaw, Network, SolveRecord
 from .layers import Parts, leaflet_layers, split_long_links
 from .mesh import LeafletMesh
 from .model import KIND_LEAFLET, KIND_TUBE, StructureModel
@@ -105,6 +105,15 @@ def _record_summary(record: SolveRecord) -> dict:
             "line_search_halvings": record.line_search_halvings}
 
 
+def released_residual(built: ValveBuild) -> float:
+    """||F||_2 (dyn) of the single-layer open valve once its free edge is let go: what the FSI starts from."""
+    mesh, law = built.mesh, built.law
+    use = law.has_law
+    net = Network(mesh.n_points, ~mesh.fixed, law.links[use],
+                  ExponentialLaw(law.kappa[use], law.rest[use], law.eta[use]), mesh.pressure_stencil(~mesh.fixed))
+    return float(np.linalg.norm(net.residual(built.x_open, 0.0)))
+
+
 def summarize(built: ValveBuild, valve: ValveConfig, times: dict) -> dict:
     mean = StressEstimate.mean
     est, loaded, opened = built.estimate, built.records["loaded"], built.records["open"]
@@ -117,6 +126,7 @@ def summarize(built: ValveBuild, valve: ValveConfig, times: dict) -> dict:
         "mean_stress_circ": mean(est.stress_circ),
         "mean_stress_radial": mean(est.stress_radial),
         "residual_loaded": loaded.final_residual, "residual_open": opened.final_residual,
+        "residual_open_released": released_residual(built),
         "newton_iterations_loaded": loaded.iterations, "newton_iterations_open": opened.iterations,
         "n_points": built.model.n_points, "n_links": built.model.n_links, "n_targets": built.model.n_targets,
         "n_leaflet_points": int((built.model.point_kind == KIND_LEAFLET).sum()),

@@ -5,9 +5,9 @@ The residual at every free point is (model.md 2)
     F = p m (X[j+1] - X[j-1]) x (X[k+1] - X[k-1]) + sum over links  f(L) (X_n - X) / L
 
 where f is the link's tension (dyn) as a function of its length. Each law supplies f and df/dL,
-so the same solver serves the design solve (f = du T(L)), the open solve (exponential law) and the
-exact checks (constant tension). The Jacobian is assembled from 3x3 blocks with numpy and
-factorized with SuperLU; Newton takes full steps where it can and halves them until ||F|| drops.
+so the same solver serves the design solve (f = du T(L)) and the open solve (exponential law).
+The Jacobian is assembled from 3x3 blocks with numpy and factorized with SuperLU; Newton takes
+full steps where it can and halves them until ||F|| drops.
 """
 
 from __future__ import annotations
@@ -49,16 +49,6 @@ class ExponentialLaw:
             grow = np.exp(self.eta * np.where(taut, strain, 0.0))
         return (np.where(taut, self.kappa * (grow - 1.0), 0.0),
                 np.where(taut, self.kappa * self.eta * grow / self.rest, 0.0))
-
-
-@dataclass(frozen=True)
-class ConstantTension:
-    """f = T whatever the length: a membrane of uniform tension (the exact checks)."""
-
-    tension: np.ndarray
-
-    def __call__(self, length):
-        return np.broadcast_to(self.tension, length.shape) + 0.0, np.zeros_like(length)
 
 
 @dataclass
@@ -116,10 +106,12 @@ class Network:
         return self._assemble(np.concatenate(rows), np.concatenate(cols), np.concatenate(blocks))
 
     def _assemble(self, rows, cols, blocks):
-        """Sum the 3x3 blocks into a CSC matrix; the pattern is the same at every call, so it is cached."""
-        if getattr(self, "_pattern", None) is None or self._pattern[0] != len(rows):
-            self._pattern = (len(rows),) + self._csc_pattern(rows, cols)
-        _, keep, inverse, indices, indptr = self._pattern
+        """Sum the 3x3 blocks into a CSC matrix. The pattern depends only on whether the pressure
+        term is there (the block count says which), so it is computed once for each."""
+        patterns = self.__dict__.setdefault("_patterns", {})
+        if len(rows) not in patterns:
+            patterns[len(rows)] = self._csc_pattern(rows, cols)
+        keep, inverse, indices, indptr = patterns[len(rows)]
         data = np.bincount(inverse, weights=blocks[keep].ravel(), minlength=len(indices))
         size = 3 * int(self.free.sum())
         return sp.csc_matrix((data, indices, indptr), shape=(size, size))
