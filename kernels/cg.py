@@ -12,8 +12,10 @@ and can be captured in a CUDA graph. Slot bookkeeping is done by thread 0 of a k
 read the slots it resets: K1 moves RZ_NEW to RZ and clears RZ_NEW and RR; K3 clears PAP.
 z = D^-1 r is never stored (D is the neighbour count, computed in place).
 
-Kernels run over the cells as a flat index padded to a multiple of ``BLOCK`` so that every block
-is full for the tile reductions; the padding threads contribute zero.
+Each thread handles ``per_thread`` cells, ``threads`` apart (a grid-stride loop, so that
+neighbouring threads touch neighbouring cells and loads coalesce), and reduces its partial sums
+once. ``threads`` is a multiple of ``BLOCK`` so that every block is full for the tile reductions;
+cells past the end contribute zero.
 """
 
 from typing import Any
@@ -54,24 +56,28 @@ def cg_start(
     p: wp.array(dtype=Any),
     n: wp.vec3i,
     size: int,
+    threads: int,
+    per_thread: int,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     s: wp.array(dtype=wp.float64),
 ):
     """r = b - A x, p = D^-1 r; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r, s[BB] += b.b (s zeroed first)."""
-    c = wp.tid()
+    t = wp.tid()
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
     bb = wp.float64(0.0)
-    if c < size:
-        cell = cell_of(c, n)
-        rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
-        zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
-        r[c] = rc
-        p[c] = zc
-        rz = wp.float64(rc) * wp.float64(zc)
-        rr = wp.float64(rc) * wp.float64(rc)
-        bb = wp.float64(b[c]) * wp.float64(b[c])
+    for it in range(per_thread):
+        c = t + it * threads
+        if c < size:
+            cell = cell_of(c, n)
+            rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+            zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+            r[c] = rc
+            p[c] = zc
+            rz += wp.float64(rc) * wp.float64(zc)
+            rr += wp.float64(rc) * wp.float64(rc)
+            bb += wp.float64(b[c]) * wp.float64(b[c])
     block_add(s, RZ_NEW, rz)
     block_add(s, RR, rr)
     block_add(s, BB, bb)
@@ -83,22 +89,26 @@ def cg_apply(
     ap: wp.array(dtype=Any),
     n: wp.vec3i,
     size: int,
+    threads: int,
+    per_thread: int,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     s: wp.array(dtype=wp.float64),
 ):
     """K1: Ap = A p and s[PAP] += p.Ap."""
-    c = wp.tid()
-    if c == 0:
+    t = wp.tid()
+    if t == 0:
         s[RZ] = s[RZ_NEW]
         s[RZ_NEW] = wp.float64(0.0)
         s[RR] = wp.float64(0.0)
     pap = wp.float64(0.0)
-    if c < size:
-        cell = cell_of(c, n)
-        apc = pressure_stencil(p, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
-        ap[c] = apc
-        pap = wp.float64(p[c]) * wp.float64(apc)
+    for it in range(per_thread):
+        c = t + it * threads
+        if c < size:
+            cell = cell_of(c, n)
+            apc = pressure_stencil(p, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+            ap[c] = apc
+            pap += wp.float64(p[c]) * wp.float64(apc)
     block_add(s, PAP, pap)
 
 
@@ -110,27 +120,32 @@ def cg_update(
     ap: wp.array(dtype=Any),
     n: wp.vec3i,
     size: int,
+    threads: int,
+    per_thread: int,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     s: wp.array(dtype=wp.float64),
 ):
     """K2: x += a p, r -= a Ap with a = rz / pAp; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r."""
-    c = wp.tid()
+    t = wp.tid()
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
-    if c < size:
-        pap = s[PAP]
-        alpha = wp.float64(0.0)
-        if pap > wp.float64(0.0):
-            alpha = s[RZ] / pap
-        a = type(x[c])(alpha)
-        x[c] = x[c] + a * p[c]
-        rc = r[c] - a * ap[c]
-        r[c] = rc
-        cell = cell_of(c, n)
-        d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
-        rr = wp.float64(rc) * wp.float64(rc)
-        rz = rr / d
+    pap = s[PAP]
+    alpha = wp.float64(0.0)
+    if pap > wp.float64(0.0):
+        alpha = s[RZ] / pap
+    for it in range(per_thread):
+        c = t + it * threads
+        if c < size:
+            a = type(x[c])(alpha)
+            x[c] = x[c] + a * p[c]
+            rc = r[c] - a * ap[c]
+            r[c] = rc
+            cell = cell_of(c, n)
+            d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+            rr_c = wp.float64(rc) * wp.float64(rc)
+            rr += rr_c
+            rz += rr_c / d
     block_add(s, RZ_NEW, rz)
     block_add(s, RR, rr)
 
@@ -141,23 +156,27 @@ def cg_direction(
     p: wp.array(dtype=Any),
     n: wp.vec3i,
     size: int,
+    threads: int,
+    per_thread: int,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     s: wp.array(dtype=wp.float64),
 ):
     """K3: p = D^-1 r + b p with b = rz_new / rz."""
-    c = wp.tid()
-    if c == 0:
+    t = wp.tid()
+    if t == 0:
         s[PAP] = wp.float64(0.0)
-    if c < size:
-        rz = s[RZ]
-        beta = wp.float64(0.0)
-        if rz > wp.float64(0.0):
-            beta = s[RZ_NEW] / rz
-        cell = cell_of(c, n)
-        d = pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
-        rc = r[c]
-        p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
+    rz = s[RZ]
+    beta = wp.float64(0.0)
+    if rz > wp.float64(0.0):
+        beta = s[RZ_NEW] / rz
+    for it in range(per_thread):
+        c = t + it * threads
+        if c < size:
+            cell = cell_of(c, n)
+            d = pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+            rc = r[c]
+            p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
 
 
 declare_real_overloads(cg_start, cg_apply, cg_update, cg_direction)

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -101,12 +103,91 @@ def _bench_scene(cells, precision: str):
     return parse_section(Scene, table, "<bench>")
 
 
+def tube_lattice(n_points: int, radius_cm: float, z_range_cm, spacing_cm: float):
+    """Points on a cylinder (384 around, 3 radial layers, levels along z) like the test chamber's
+    tube, with ring, radial and axial links between neighbours: the IB benchmarks' structure."""
+    around, layers = 384, 3
+    levels = max(2, n_points // (around * layers))
+    theta = 2 * np.pi * np.arange(around) / around
+    r = radius_cm + spacing_cm * np.arange(layers)
+    z = np.linspace(z_range_cm[0], z_range_cm[1], levels)
+    L, R, T = np.meshgrid(z, r, theta, indexing="ij")
+    points = np.stack([R * np.cos(T), R * np.sin(T), L], -1).reshape(-1, 3)
+    index = np.arange(points.shape[0]).reshape(levels, layers, around)
+    links = [np.stack([index.ravel(), np.roll(index, -1, 2).ravel()], 1),
+             np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
+             np.stack([index[:-1].ravel(), index[1:].ravel()], 1)]
+    return points, np.concatenate(links)
+
+
+def _bench_ib(rows, record, timer, solver, device, precision, repeat, is_cuda):
+    """Link and target forces, spreading and interpolation (IB_5) on the fluid grid, for the
+    paper's count of points (about 600k: valve and tube) and 100k; sorted by cell or shuffled."""
+    import warp as wp
+
+    from .ib import LAW_EXPONENTIAL, IBCoupling, IBStructure, LagrangianBody
+
+    grid = solver.grid
+    word = 4 if precision == "float32" else 8
+    field_bytes = sum(int(np.prod(grid.face_shape(a))) for a in range(3)) * word
+    counts = (100_000, 600_000) if is_cuda else (10_000,)
+    radius = 0.3 * min(grid.extent_cm[:2])
+    z_range = (grid.origin_cm[2] + 3 * grid.h_cm, grid.origin_cm[2] + grid.extent_cm[2] - 3 * grid.h_cm)
+    coupling = IBCoupling(grid, "IB_5", device)
+    rng = np.random.default_rng(0)
+    for count in counts:
+        points, links = tube_lattice(count, radius, z_range, 0.5 * grid.h_cm)
+        rest = 0.9 * np.linalg.norm(points[links[:, 1]] - points[links[:, 0]], axis=1)
+        n, m = len(points), len(links)
+        body = LagrangianBody(points, links, np.full(m, LAW_EXPONENTIAL), rest, np.full(m, 1e-3), np.full(m, 20.0),
+                              np.arange(n), np.full(n, 1.0), points + 1e-5)
+        for order in ("sorted", "shuffled"):
+            if order == "sorted":  # by the linear index of the cell holding the point: z, then y, then x
+                cell = np.floor((points - np.array(grid.origin_cm)) / grid.h_cm).astype(np.int64)
+                perm = np.lexsort((cell[:, 0], cell[:, 1], cell[:, 2]))
+            else:
+                perm = rng.permutation(n)
+            inverse = np.argsort(perm)
+            ordered = LagrangianBody(points[perm], inverse[links], body.link_law, rest, body.link_kappa_dyn,
+                                     body.link_eta, inverse[body.target_point], body.target_stiffness_dyn_cm,
+                                     body.target_position_cm[body.target_point][perm])
+            structure = IBStructure(ordered, precision, device)
+            x = structure.positions
+            vec_bytes = 3 * word
+            ms = timer(lambda: structure.compute_forces(x), repeat)
+            record(f"forces_{count // 1000}k_{order}", ms,
+                   m * (2 * 4 + 4 + 3 * word + 2 * vec_bytes) + n * (2 * vec_bytes + 4 + word + vec_bytes),
+                   f"{m} exponential links and {n} targets, atomic adds")
+            f = structure.compute_forces(x)
+            ms = timer(lambda: coupling.spread(x, f, solver.state.force), repeat)
+            record(f"spread_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
+                   f"IB_5, {n} points x 3 components x 125 atomic adds")
+            u = structure.new_points()
+            ms = timer(lambda: coupling.interpolate(x, solver.state.velocity, u), repeat)
+            record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
+                   f"IB_5, {n} points x 3 components x 125 reads")
+        del x, f, u, structure
+    if is_cuda:
+        keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
+        values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)
+        ms = timer(lambda: wp.utils.radix_sort_pairs(keys, values, 600_000), repeat)
+        record("sort_600k", ms, 600_000 * 16, "radix sort of (cell, point) pairs: the cost of sorting each step")
+
+
 def _git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, timeout=10).stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """The commit measured: $ZFWARP_COMMIT (set it where the code runs from a copy without .git),
+    else git's HEAD of the package's or the current directory."""
+    if os.environ.get("ZFWARP_COMMIT"):
+        return os.environ["ZFWARP_COMMIT"]
+    for where in (Path(__file__).parent, Path.cwd()):
+        try:
+            out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                 cwd=where, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out:
+            return out
+    return "unknown"
 
 
 def main(argv=None) -> int:
@@ -148,14 +229,20 @@ def main(argv=None) -> int:
 
     # one CG iteration: K1 reads p, writes Ap; K2 reads x, p, r, Ap, writes x, r; K3 reads r, p, writes p
     block = 10
-    if is_cuda:
-        with wp.ScopedCapture(device=device) as capture:
-            poisson._iterate(block)
-        graph = capture.graph
-        ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
-    else:
-        ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
-    record("cg_iteration", ms, 11 * n_cells * word, "3 fused kernels, Jacobi preconditioner")
+    default_per_thread = poisson.cells_per_thread
+    for per_thread in (1, 2, 4, 8):
+        poisson.set_cells_per_thread(per_thread)
+        if is_cuda:
+            with wp.ScopedCapture(device=device) as capture:
+                poisson._iterate(block)
+            graph = capture.graph
+            ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
+        else:
+            ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
+        mark = " (the solver's default)" if per_thread == default_per_thread else ""
+        record("cg_iteration" if per_thread == default_per_thread else f"cg_iteration_x{per_thread}", ms,
+               11 * n_cells * word, f"3 fused kernels, Jacobi, {per_thread} cells a thread{mark}")
+    poisson.set_cells_per_thread(default_per_thread)
 
     # a full pressure solve from a zero guess on the right-hand side of a real step
     rhs = poisson.rhs.numpy().copy()
@@ -184,11 +271,13 @@ def main(argv=None) -> int:
     step_bytes = (8 * face + 4 * n_cells + 2 * face + n_cells + step_iterations * 11 * n_cells) * word
     record("fluid_step", ms, step_bytes, f"duct with disc lumens and damping; {step_iterations:.1f} CG iterations")
 
+    _bench_ib(rows, record, timer, solver, device, args.precision, repeat, is_cuda)
+
     for row in rows:
         row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs
     report = {"zfwarp": __version__, "commit": _git_commit(), "device": device_description(device),
               "host": platform.node(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "precision": args.precision,
-              "cells": list(cells), "repeat": repeat, "command": "python -m zfwarp.bench " + " ".join(argv or []),
+              "cells": list(cells), "repeat": repeat, "command": "python -m zfwarp.bench " + " ".join(sys.argv[1:] if argv is None else argv),
               "rows": rows}
     print(f"zfwarp.bench on {report['device']}, {cells[0]}x{cells[1]}x{cells[2]} cells, {args.precision}")
     print(f"{'kernel':<16} {'ms':>10} {'MB moved':>10} {'GB/s':>9} {'of copy':>8}  note")

@@ -24,6 +24,8 @@ from ..kernels import arrays, cg, mac
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
+# Cells each CUDA thread of the CG kernels handles (python -m zfwarp.bench measures 1, 2, 4, 8).
+DEFAULT_CELLS_PER_THREAD_CUDA = 1
 
 
 class PressureSolver:
@@ -31,7 +33,7 @@ class PressureSolver:
 
     def __init__(self, grid: Grid, lumen_lo: wp.array, lumen_hi: wp.array, real, device: str,
                  rtol: float = 1e-8, max_iterations: int = 1000, check_every: int = 0,
-                 singular: bool = False):
+                 singular: bool = False, cells_per_thread: int = 0):
         if real == wp.float32 and rtol < FLOAT32_RTOL_FLOOR:
             raise ConfigError(f"[pressure_solver] rtol = {rtol:g}: float32 CG cannot reach below "
                               f"{FLOAT32_RTOL_FLOOR:g}; raise rtol or use precision = 'float64'")
@@ -47,22 +49,27 @@ class PressureSolver:
         self.max_iterations = max_iterations
         self.check_every = check_every if check_every > 0 else (10 if self.is_cuda else 1)
         self.size = grid.n_cells
-        self.padded = -(-self.size // cg.BLOCK) * cg.BLOCK
         vector = lambda: wp.zeros(self.size, dtype=real, device=device)  # noqa: E731
         self.rhs = vector()
         self.solution = vector()
         self._r, self._p, self._ap = vector(), vector(), vector()
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
-        self._graph = None
-        common = [self.n, self.size, self.lumen_lo, self.lumen_hi, self._s]
+        self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda else 1))
+        self.iterations: list[int] = []
+        self.residuals: list[float] = []
+
+    def set_cells_per_thread(self, count: int) -> None:
+        """Record the CG launches with each thread handling ``count`` cells."""
+        self.cells_per_thread = count
+        threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
+        common = [self.n, self.size, threads, count, self.lumen_lo, self.lumen_hi, self._s]
         record = lambda kernel, vectors: wp.launch(  # noqa: E731
-            kernel, dim=self.padded, block_dim=cg.BLOCK, device=device, inputs=vectors + common, record_cmd=True)
+            kernel, dim=threads, block_dim=cg.BLOCK, device=self.device, inputs=vectors + common, record_cmd=True)
         self._start = record(cg.cg_start, [self.rhs, self.solution, self._r, self._p])
         self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
                            record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),
                            record(cg.cg_direction, [self._r, self._p])]
-        self.iterations: list[int] = []
-        self.residuals: list[float] = []
+        self._graph = None
 
     def apply(self, x: wp.array, out: wp.array) -> None:
         """out = A x (flat cell arrays)."""

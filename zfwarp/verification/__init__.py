@@ -36,7 +36,7 @@ def observed_order(errors: list[float], resolutions: list[int]) -> list[float | 
 
 
 def problems():
-    from . import fluid_problems
+    from . import fluid_problems, ib_problems
 
     return {
         "poisson": fluid_problems.poisson,
@@ -46,4 +46,8 @@ def problems():
         "manufactured_flow": fluid_problems.manufactured_flow,
         "damping": fluid_problems.damping,
         "cpu_gpu_agreement": fluid_problems.cpu_gpu_agreement,
+        "delta_moments": ib_problems.delta_moments,
+        "ib_adjoint": ib_problems.ib_adjoint,
+        "ib_interp_order": ib_problems.ib_interp_order,
+        "membrane_laplace": ib_problems.membrane_laplace,
     }

@@ -1,0 +1,271 @@
+"""Immersed-boundary kernels: regularized delta functions, spreading, interpolation, elastic forces.
+
+Delta functions (phi(r), r in units of h; the 3-D delta is phi(rx) phi(ry) phi(rz) / h^3):
+- IB_4 (Peskin's 4-point), support 4 points.
+- IB_5 (Bao, Kaiser, Kaye, Peskin: the C^3 5-point kernel with K = (38 - sqrt 69)/60, IBAMR's
+  default for this valve), support 5 points.
+- the cubic B-spline, support 4 points.
+
+Spreading puts f(x) = sum_l F_l delta_h(x - X_l) on the MAC faces with atomic adds; interpolation
+takes U_l = sum_x u(x) delta_h(x - X_l) h^3, with the same weights, so the two are adjoint.
+Faces outside the grid are skipped (the weight is dropped, as if the fluid there were at rest).
+"""
+
+from typing import Any
+
+import warp as wp
+
+IB_4 = 0
+IB_5 = 1
+BSPLINE_3 = 2
+KERNEL_NAMES = {"IB_4": IB_4, "IB_5": IB_5, "BSPLINE_3": BSPLINE_3}
+SUPPORT = {IB_4: 4, IB_5: 5, BSPLINE_3: 4}
+
+
+d = wp.float64  # the weights are computed in float64 whatever the arrays' precision
+
+
+@wp.func
+def ib5_core(r: wp.float64, k: wp.float64):
+    """The central piece of IB_5, phi(r) for |r| < 1/2; the outer pieces are built from it."""
+    r2 = r * r
+    disc = (d(3123.0) - d(6840.0) * k + d(3600.0) * k * k - d(12440.0) * r2 + d(25680.0) * k * r2
+            - d(12600.0) * k * k * r2 + d(8080.0) * r2 * r2 - d(8400.0) * k * r2 * r2 - d(1400.0) * r2 * r2 * r2)
+    return (d(136.0) - d(40.0) * k - d(40.0) * r2 + wp.sqrt(d(2.0)) * wp.sqrt(wp.max(disc, d(0.0)))) / d(280.0)
+
+
+@wp.func
+def phi(r_in: wp.float64, kernel: int):
+    """The 1-D kernel at distance r (in cells)."""
+    r = wp.abs(r_in)
+    if kernel == IB_4:
+        if r < d(1.0):
+            return (d(3.0) - d(2.0) * r + wp.sqrt(d(1.0) + d(4.0) * r - d(4.0) * r * r)) / d(8.0)
+        if r < d(2.0):
+            return (d(5.0) - d(2.0) * r - wp.sqrt(wp.max(d(-7.0) + d(12.0) * r - d(4.0) * r * r, d(0.0)))) / d(8.0)
+        return d(0.0)
+    if kernel == IB_5:
+        k = (d(38.0) - wp.sqrt(d(69.0))) / d(60.0)
+        if r < d(0.5):
+            return ib5_core(r, k)
+        if r < d(1.5):
+            s = r - d(1.0)
+            return (d(4.0) - d(4.0) * ib5_core(s, k) - k - d(4.0) * s + d(3.0) * k * s - s * s + s * s * s) / d(6.0)
+        if r < d(2.5):
+            s = r - d(2.0)
+            return (d(-2.0) + d(2.0) * ib5_core(s, k) + d(2.0) * k + s - d(3.0) * k * s + d(2.0) * s * s
+                    - s * s * s) / d(12.0)
+        return d(0.0)
+    if r < d(1.0):
+        return d(2.0) / d(3.0) - r * r + d(0.5) * r * r * r
+    if r < d(2.0):
+        return (d(2.0) - r) * (d(2.0) - r) * (d(2.0) - r) / d(6.0)
+    return d(0.0)
+
+
+@wp.func
+def support_of(kernel: int):
+    if kernel == IB_5:
+        return 5
+    return 4
+
+
+@wp.func
+def stencil_start(s: wp.float64, width: int):
+    """First grid index of the ``width`` points nearest to the (fractional) index s."""
+    return int(wp.floor(s - d(0.5) * d(float(width)))) + 1
+
+
+@wp.kernel
+def phi_table(r: wp.array(dtype=wp.float64), kernel: int, out: wp.array(dtype=wp.float64)):
+    """phi at each r: lets the tests check the device's kernel against the formulas."""
+    i = wp.tid()
+    out[i] = phi(r[i], kernel)
+
+
+weights5 = wp.types.vector(length=5, dtype=wp.float64)
+
+
+@wp.func
+def axis_weights(s: wp.float64, start: int, width: int, kernel: int):
+    """The 1-D weights phi(s - i) for i = start .. start + width - 1 (unused entries 0)."""
+    w = weights5()
+    for m in range(width):
+        w[m] = phi(s - d(float(start + m)), kernel)
+    return w
+
+
+@wp.func
+def face_position(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64):
+    """Fractional face index along each axis of point x for the a-faces (faces sit at integer
+    positions along a, at half-integers along the other two axes)."""
+    s = wp.vec3d(d(0.0), d(0.0), d(0.0))
+    for axis in range(3):
+        s[axis] = (d(x[axis]) - origin[axis]) * inv_h
+        if axis != a:
+            s[axis] = s[axis] - d(0.5)
+    return s
+
+
+@wp.kernel
+def spread(
+    points: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    kernel: int,
+    f_u: wp.array3d(dtype=Any),
+    f_v: wp.array3d(dtype=Any),
+    f_w: wp.array3d(dtype=Any),
+):
+    """f += sum_l F_l delta_h(x - X_l) on the faces of each component; one thread per (point, axis)."""
+    p, a = wp.tid()
+    x = points[p]
+    s = face_position(x, a, origin, inv_h)
+    width = support_of(kernel)
+    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
+    inv_h3 = type(forces[p][0])(inv_h * inv_h * inv_h)
+    value = forces[p][a] * inv_h3
+    shape = wp.vec3i(f_u.shape[0], f_u.shape[1], f_u.shape[2])
+    if a == 1:
+        shape = wp.vec3i(f_v.shape[0], f_v.shape[1], f_v.shape[2])
+    elif a == 2:
+        shape = wp.vec3i(f_w.shape[0], f_w.shape[1], f_w.shape[2])
+    wx = axis_weights(s[0], start[0], width, kernel)
+    wy = axis_weights(s[1], start[1], width, kernel)
+    wz = axis_weights(s[2], start[2], width, kernel)
+    for di in range(width):
+        i = start[0] + di
+        if i < 0 or i >= shape[0]:
+            continue
+        for dj in range(width):
+            j = start[1] + dj
+            if j < 0 or j >= shape[1]:
+                continue
+            wxy = wx[di] * wy[dj]
+            for dk in range(width):
+                k = start[2] + dk
+                if k < 0 or k >= shape[2]:
+                    continue
+                contribution = value * type(value)(wxy * wz[dk])
+                if a == 0:
+                    wp.atomic_add(f_u, i, j, k, contribution)
+                elif a == 1:
+                    wp.atomic_add(f_v, i, j, k, contribution)
+                else:
+                    wp.atomic_add(f_w, i, j, k, contribution)
+
+
+@wp.kernel
+def interpolate(
+    points: wp.array(dtype=Any),
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    kernel: int,
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    out: wp.array(dtype=Any),
+):
+    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (point, axis)."""
+    p, a = wp.tid()
+    x = points[p]
+    s = face_position(x, a, origin, inv_h)
+    width = support_of(kernel)
+    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
+    q = u
+    if a == 1:
+        q = v
+    elif a == 2:
+        q = w
+    total = type(out[p][0])(0.0)
+    wx = axis_weights(s[0], start[0], width, kernel)
+    wy = axis_weights(s[1], start[1], width, kernel)
+    wz = axis_weights(s[2], start[2], width, kernel)
+    for di in range(width):
+        i = start[0] + di
+        if i < 0 or i >= q.shape[0]:
+            continue
+        for dj in range(width):
+            j = start[1] + dj
+            if j < 0 or j >= q.shape[1]:
+                continue
+            wxy = wx[di] * wy[dj]
+            for dk in range(width):
+                k = start[2] + dk
+                if k < 0 or k >= q.shape[2]:
+                    continue
+                total = total + q[i, j, k] * type(total)(wxy * wz[dk])
+    out[p][a] = total
+
+
+@wp.kernel
+def link_forces(
+    points: wp.array(dtype=Any),
+    ends: wp.array(dtype=wp.vec2i),
+    law: wp.array(dtype=wp.int32),
+    rest_length: wp.array(dtype=Any),
+    kappa: wp.array(dtype=Any),
+    eta: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+):
+    """Tension along each link on both ends (equal and opposite); one thread per link.
+
+    law 0 (exponential): T = kappa (exp(eta (L/R - 1)) - 1) for L > R, else 0.
+    law 1 (linear):      T = kappa (L/R - 1).
+    """
+    e = wp.tid()
+    a = ends[e][0]
+    b = ends[e][1]
+    d = points[b] - points[a]
+    length = wp.length(d)
+    one = type(length)(1.0)
+    strain = length / rest_length[e] - one
+    tension = kappa[e] * strain
+    if law[e] == 0:
+        tension = type(length)(0.0)
+        if strain > type(length)(0.0):
+            tension = kappa[e] * (wp.exp(eta[e] * strain) - one)
+    if length > type(length)(0.0):
+        f = d * (tension / length)
+        wp.atomic_add(forces, a, f)
+        wp.atomic_sub(forces, b, f)
+
+
+@wp.kernel
+def target_forces(
+    points: wp.array(dtype=Any),
+    target_point: wp.array(dtype=wp.int32),
+    stiffness: wp.array(dtype=Any),
+    target_position: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+):
+    """F = k (X_target - X) on each target point (a zero-rest-length spring to a fixed position)."""
+    t = wp.tid()
+    p = target_point[t]
+    wp.atomic_add(forces, p, (target_position[t] - points[p]) * stiffness[t])
+
+
+@wp.kernel
+def axpy_points(x: wp.array(dtype=Any), y: wp.array(dtype=Any), a: Any, out: wp.array(dtype=Any)):
+    """out = x + a y for arrays of 3-vectors (point updates)."""
+    i = wp.tid()
+    out[i] = x[i] + y[i] * a
+
+
+def _vector_overloads():
+    """Spreading and interpolation take points and forces as vec3 of the precision's scalar."""
+    for scalar, vec in ((wp.float32, wp.vec3f), (wp.float64, wp.vec3d)):
+        wp.overload(spread, [wp.array(dtype=vec), wp.array(dtype=vec), wp.vec3d, wp.float64, int,
+                             wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+        wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
+                                  wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
+        wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),
+                                  wp.array(dtype=scalar), wp.array(dtype=scalar), wp.array(dtype=scalar),
+                                  wp.array(dtype=vec)])
+        wp.overload(target_forces, [wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.array(dtype=scalar),
+                                    wp.array(dtype=vec), wp.array(dtype=vec)])
+        wp.overload(axpy_points, [wp.array(dtype=vec), wp.array(dtype=vec), scalar, wp.array(dtype=vec)])
+
+
+_vector_overloads()

@@ -1,0 +1,112 @@
+"""Immersed-boundary kernels against numpy references and exact invariants."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from zfwarp.grid import Grid
+from zfwarp.ib import LAW_EXPONENTIAL, LAW_LINEAR, IBCoupling, IBStructure, LagrangianBody
+from zfwarp.verification.ib_problems import phi_values
+
+
+def _ib4_reference(r):
+    r = np.abs(r)
+    inner = (3 - 2 * r + np.sqrt(np.maximum(1 + 4 * r - 4 * r * r, 0))) / 8
+    outer = (5 - 2 * r - np.sqrt(np.maximum(-7 + 12 * r - 4 * r * r, 0))) / 8
+    return np.where(r < 1, inner, np.where(r < 2, outer, 0.0))
+
+
+def _ib5_reference(x):
+    """IB_5 written independently from Bao et al.'s piecewise definition (numpy)."""
+    K = (38 - np.sqrt(69)) / 60
+
+    def core(r):
+        disc = (3123 - 6840 * K + 3600 * K ** 2 - 12440 * r ** 2 + 25680 * K * r ** 2 - 12600 * K ** 2 * r ** 2
+                + 8080 * r ** 4 - 8400 * K * r ** 4 - 1400 * r ** 6)
+        return (136 - 40 * K - 40 * r ** 2 + np.sqrt(2) * np.sqrt(np.maximum(disc, 0))) / 280
+
+    x = np.abs(x)
+    r1, r2 = x - 1, x - 2
+    return np.where(x < 0.5, core(x), np.where(
+        x < 1.5, (4 - 4 * core(r1) - K - 4 * r1 + 3 * K * r1 - r1 ** 2 + r1 ** 3) / 6, np.where(
+            x < 2.5, (-2 + 2 * core(r2) + 2 * K + r2 - 3 * K * r2 + 2 * r2 ** 2 - r2 ** 3) / 12, 0.0)))
+
+
+def _bspline_reference(r):
+    r = np.abs(r)
+    return np.where(r < 1, 2 / 3 - r ** 2 + r ** 3 / 2, np.where(r < 2, (2 - r) ** 3 / 6, 0.0))
+
+
+@pytest.mark.parametrize("kernel, reference", [("IB_4", _ib4_reference), ("IB_5", _ib5_reference),
+                                               ("BSPLINE_3", _bspline_reference)])
+def test_device_kernels_match_the_formulas(device, kernel, reference):
+    r = np.linspace(-3.2, 3.2, 1281)
+    np.testing.assert_allclose(phi_values(kernel, r, device), reference(r), rtol=0, atol=1e-14)
+
+
+def test_ib5_has_three_continuous_derivatives_at_the_joins():
+    """One-sided polynomial fits on each side of |r| = 0.5, 1.5, 2.5 agree up to the third derivative."""
+    for join in (0.5, 1.5, 2.5):
+        left_r = join - np.linspace(1e-4, 0.04, 40)
+        right_r = join + np.linspace(1e-4, 0.04, 40)
+        left = np.polynomial.Polynomial.fit(left_r - join, _ib5_reference(left_r), 7)
+        right = np.polynomial.Polynomial.fit(right_r - join, _ib5_reference(right_r), 7)
+        for order in range(4):
+            a, b = left.deriv(order)(0.0), right.deriv(order)(0.0)
+            assert abs(a - b) <= 1e-4 * max(1.0, abs(a)), (join, order, a, b)
+    assert _ib5_reference(np.array([2.5]))[0] == 0.0
+
+
+def _two_point_body(law, rest, kappa, eta):
+    points = np.array([[0.0, 0.0, 0.0], [3e-4, 4e-4, 0.0]])
+    return LagrangianBody(points, np.array([[0, 1]]), np.array([law]), np.array([rest]), np.array([kappa]),
+                          np.array([eta]), np.array([0]), np.array([2.0]), np.array([[1e-4, 0.0, 0.0]]))
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_link_and_target_forces_match_the_laws(device, precision):
+    length = 5e-4
+    for law, rest, kappa, eta, tension in [
+        (LAW_EXPONENTIAL, 4e-4, 2.0, 10.0, 2.0 * np.expm1(10.0 * 0.25)),
+        (LAW_EXPONENTIAL, 6e-4, 2.0, 10.0, 0.0),             # slack: no compression
+        (LAW_LINEAR, 6e-4, 3.0, 0.0, 3.0 * (length / 6e-4 - 1)),  # linear: pushes in compression
+    ]:
+        body = _two_point_body(law, rest, kappa, eta)
+        structure = IBStructure(body, precision, device)
+        f = structure.compute_forces(structure.positions).numpy().astype(np.float64)
+        direction = (body.points_cm[1] - body.points_cm[0]) / length
+        target = 2.0 * (np.array([1e-4, 0, 0]) - body.points_cm[0])
+        rtol = 1e-12 if precision == "float64" else 1e-5
+        np.testing.assert_allclose(f[0], tension * direction + target, rtol=rtol, atol=1e-12)
+        np.testing.assert_allclose(f[1], -tension * direction, rtol=rtol, atol=1e-12)
+
+
+def test_internal_forces_sum_to_zero(device):
+    rng = np.random.default_rng(2)
+    points = rng.random((50, 3)) * 1e-3
+    links = rng.integers(0, 50, (200, 2))
+    links = links[links[:, 0] != links[:, 1]]
+    m = len(links)
+    body = LagrangianBody(points, links, rng.integers(0, 2, m), rng.random(m) * 5e-4 + 1e-4, rng.random(m),
+                          rng.random(m) * 20, np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
+    f = IBStructure(body, "float64", device).compute_forces(IBStructure(body, "float64", device).positions)
+    total = f.numpy().sum(0)
+    assert np.abs(total).max() < 1e-12 * np.abs(f.numpy()).max()
+
+
+def test_spread_conserves_total_force_and_interpolation_reproduces_constants(device):
+    grid = Grid((10, 11, 12), 1e-3, (-5e-3, -5.5e-3, 0.0))
+    rng = np.random.default_rng(4)
+    points = np.array(grid.origin_cm) + (3 + rng.random((30, 3)) * (np.array(grid.shape) - 6)) * grid.h_cm
+    forces = rng.standard_normal((30, 3))
+    for kernel in ("IB_4", "IB_5", "BSPLINE_3"):
+        coupling = IBCoupling(grid, kernel, device)
+        field = [wp.zeros(grid.face_shape(a), dtype=wp.float64, device=device) for a in range(3)]
+        x = wp.array(points, dtype=wp.vec3d, device=device)
+        coupling.spread(x, wp.array(forces, dtype=wp.vec3d, device=device), field)
+        totals = [f.numpy().sum() * grid.h_cm ** 3 for f in field]
+        np.testing.assert_allclose(totals, forces.sum(0), rtol=1e-12)
+        const = [wp.full(grid.face_shape(a), float(a + 1), dtype=wp.float64, device=device) for a in range(3)]
+        out = wp.zeros(30, dtype=wp.vec3d, device=device)
+        coupling.interpolate(x, const, out)
+        np.testing.assert_allclose(out.numpy(), np.tile([1.0, 2.0, 3.0], (30, 1)), rtol=1e-13)

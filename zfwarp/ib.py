@@ -1,0 +1,167 @@
+"""The immersed-boundary method: Lagrangian structures on the device, the fluid-structure coupling
+(spreading and interpolation with a chosen delta function) and the coupled time step.
+
+Three parts, as in IBAMR: the force generator (``IBStructure.compute_forces``: links and targets),
+the coupling (``IBCoupling``: spread and interpolate), and the integrator (``IBIntegrator``: the
+explicit midpoint rule of the authors' IBAMR runs, or forward Euler).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .device import real_types
+from .errors import ConfigError
+from .fluid.solver import FluidSolver
+from .grid import Grid
+from .kernels import ib as ibk
+
+LAW_EXPONENTIAL, LAW_LINEAR = 0, 1
+
+
+@dataclass
+class LagrangianBody:
+    """The part of a structure model the FSI needs (CGS). ``zfwarp.valve``'s StructureModel has
+    the same fields; tests build small bodies (rings, cylinders, tubes) directly."""
+
+    points_cm: np.ndarray                 # (n, 3)
+    link_ends: np.ndarray                 # (m, 2) int
+    link_law: np.ndarray                  # (m,) LAW_EXPONENTIAL or LAW_LINEAR
+    link_rest_length_cm: np.ndarray       # (m,)
+    link_kappa_dyn: np.ndarray            # (m,)
+    link_eta: np.ndarray                  # (m,)
+    target_point: np.ndarray              # (t,) int
+    target_stiffness_dyn_cm: np.ndarray   # (t,)
+    target_position_cm: np.ndarray        # (t, 3)
+
+    @classmethod
+    def from_model(cls, model) -> "LagrangianBody":
+        """Take the FSI fields of any model that has them (e.g. zfwarp.valve's StructureModel)."""
+        import dataclasses
+
+        return cls(**{f.name: np.asarray(getattr(model, f.name)) for f in dataclasses.fields(cls)})
+
+
+class IBStructure:
+    """Device arrays of one Lagrangian body: positions, forces, and its links and targets."""
+
+    def __init__(self, body: LagrangianBody, precision: str, device: str):
+        self.device = device
+        self.real, np_real = real_types(precision)
+        self.vec = wp.vec3d if self.real == wp.float64 else wp.vec3f
+        arr = lambda a, dtype: wp.array(np.ascontiguousarray(a), dtype=dtype, device=device)  # noqa: E731
+        n = len(body.points_cm)
+        self.n_points = n
+        self.positions = arr(body.points_cm.astype(np_real), self.vec)
+        self.forces = wp.zeros(n, dtype=self.vec, device=device)
+        self.link_ends = arr(body.link_ends.astype(np.int32), wp.vec2i)
+        self.link_law = arr(body.link_law.astype(np.int32), wp.int32)
+        self.link_rest = arr(body.link_rest_length_cm.astype(np_real), self.real)
+        self.link_kappa = arr(body.link_kappa_dyn.astype(np_real), self.real)
+        self.link_eta = arr(body.link_eta.astype(np_real), self.real)
+        self.target_point = arr(body.target_point.astype(np.int32), wp.int32)
+        self.target_stiffness = arr(body.target_stiffness_dyn_cm.astype(np_real), self.real)
+        self.target_position = arr(np.asarray(body.target_position_cm, dtype=np_real).reshape(-1, 3), self.vec)
+
+    def new_points(self) -> wp.array:
+        return wp.zeros(self.n_points, dtype=self.vec, device=self.device)
+
+    def compute_forces(self, positions: wp.array) -> wp.array:
+        """Elastic force (dyn) on every point at ``positions``; returns ``self.forces``."""
+        self.forces.zero_()
+        if self.link_ends.shape[0]:
+            wp.launch(ibk.link_forces, dim=self.link_ends.shape[0], device=self.device,
+                      inputs=[positions, self.link_ends, self.link_law, self.link_rest, self.link_kappa,
+                              self.link_eta, self.forces])
+        if self.target_point.shape[0]:
+            wp.launch(ibk.target_forces, dim=self.target_point.shape[0], device=self.device,
+                      inputs=[positions, self.target_point, self.target_stiffness, self.target_position,
+                              self.forces])
+        return self.forces
+
+
+class IBCoupling:
+    """Spreading and interpolation between points and the MAC faces of ``grid``."""
+
+    def __init__(self, grid: Grid, kernel: str, device: str):
+        if kernel not in ibk.KERNEL_NAMES:
+            raise ConfigError(f"delta kernel {kernel!r}: expected one of {', '.join(ibk.KERNEL_NAMES)}")
+        self.grid = grid
+        self.kernel_name = kernel
+        self.kernel = ibk.KERNEL_NAMES[kernel]
+        self.device = device
+        self.origin = wp.vec3d(*grid.origin_cm)
+        self.inv_h = wp.float64(1.0 / grid.h_cm)
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
+        wp.launch(ibk.spread, dim=(positions.shape[0], 3), device=self.device,
+                  inputs=[positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
+
+    def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
+        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
+        wp.launch(ibk.interpolate, dim=(positions.shape[0], 3), device=self.device,
+                  inputs=[positions, self.origin, self.inv_h, self.kernel, *velocity, out])
+
+
+class IBIntegrator:
+    """The coupled step. ``midpoint`` (IBAMR's explicit midpoint rule, the default):
+
+        X^{n+1/2} = X^n + dt/2 J(X^n) u^n
+        f = S(X^{n+1/2}) F(X^{n+1/2});  fluid step u^n -> u^{n+1} with f
+        X^{n+1} = X^n + dt J(X^{n+1/2}) (u^n + u^{n+1}) / 2
+
+    ``euler`` (forward Euler): f = S(X^n) F(X^n); fluid step; X^{n+1} = X^n + dt J(X^n) u^{n+1}.
+    """
+
+    SCHEMES = ("midpoint", "euler")
+
+    def __init__(self, fluid: FluidSolver, structure: IBStructure, coupling: IBCoupling, scheme: str = "midpoint"):
+        if scheme not in self.SCHEMES:
+            raise ConfigError(f"time stepping scheme {scheme!r}: expected one of {', '.join(self.SCHEMES)}")
+        self.fluid = fluid
+        self.structure = structure
+        self.coupling = coupling
+        self.scheme = scheme
+        self._half = structure.new_points()
+        self._u_old = structure.new_points()
+        self._u_new = structure.new_points()
+        self.time_s = 0.0
+        self.step_count = 0
+
+    @property
+    def positions(self) -> wp.array:
+        return self.structure.positions
+
+    def step(self, dt_s: float, p_lo_dyn_cm2: float, p_hi_dyn_cm2: float) -> int:
+        """One coupled step; returns the pressure solve's CG iterations."""
+        s, c, fluid = self.structure, self.coupling, self.fluid
+        r = s.real
+        x = s.positions
+        velocity = fluid.state.velocity
+        for f in fluid.state.force:
+            f.zero_()
+        if self.scheme == "midpoint":
+            c.interpolate(x, velocity, self._u_old)
+            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_old, r(0.5 * dt_s), self._half])
+            where = self._half
+            c.interpolate(where, velocity, self._u_old)
+        else:
+            where = x
+        c.spread(where, s.compute_forces(where), fluid.state.force)
+        iterations = fluid.step(dt_s, p_lo_dyn_cm2, p_hi_dyn_cm2)
+        c.interpolate(where, velocity, self._u_new)
+        if self.scheme == "midpoint":
+            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_old, r(0.5 * dt_s), x])
+            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_new, r(0.5 * dt_s), x])
+        else:
+            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_new, r(dt_s), x])
+        self.time_s += dt_s
+        self.step_count += 1
+        return iterations
+
+    def positions_numpy(self) -> np.ndarray:
+        return self.structure.positions.numpy().astype(np.float64)

@@ -1,0 +1,224 @@
+"""Verification of the immersed-boundary coupling against exact answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..config import parse_section
+from ..device import real_types
+from ..fluid.solver import FluidSolver
+from ..grid import Grid
+from ..ib import LAW_LINEAR, IBCoupling, IBIntegrator, IBStructure, LagrangianBody
+from ..kernels import ib as ibk
+from ..scene import Scene
+from . import Row, observed_order
+
+# The discrete conditions each kernel satisfies exactly (r = x - j summed over the integers j).
+# IB_5's second moment is its K; its sum of squares is a constant whose value is reported.
+IB5_K = (38.0 - np.sqrt(69.0)) / 60.0
+MOMENTS = {
+    "IB_4": {"sum": 1.0, "first": 0.0, "squares": 3.0 / 8.0},
+    "IB_5": {"sum": 1.0, "first": 0.0, "second": IB5_K, "third": 0.0, "squares": None},
+    "BSPLINE_3": {"sum": 1.0, "first": 0.0, "second": 1.0 / 3.0, "third": 0.0},
+}
+
+
+def phi_values(kernel: str, r: np.ndarray, device: str) -> np.ndarray:
+    out = wp.zeros(r.size, dtype=wp.float64, device=device)
+    wp.launch(ibk.phi_table, dim=r.size, device=device,
+              inputs=[wp.array(r.ravel(), dtype=wp.float64, device=device), ibk.KERNEL_NAMES[kernel], out])
+    return out.numpy().reshape(r.shape)
+
+
+def delta_moments(device: str, precision: str, quick: bool) -> list[Row]:
+    """Each kernel's discrete moment conditions at 1000 random offsets, to 1e-12."""
+    rows = []
+    offsets = np.random.default_rng(3).random(1000)
+    r = offsets[:, None] - np.arange(-4, 5)[None, :]
+    for kernel, conditions in MOMENTS.items():
+        phi = phi_values(kernel, r, device)
+        sums = {"sum": phi.sum(1), "first": (r * phi).sum(1), "second": (r ** 2 * phi).sum(1),
+                "third": (r ** 3 * phi).sum(1), "squares": (phi ** 2).sum(1)}
+        worst = 0.0
+        notes = []
+        for name, expected in conditions.items():
+            value = sums[name]
+            target = value.mean() if expected is None else expected
+            worst = max(worst, float(np.abs(value - target).max()))
+            notes.append(f"{name} = {target:.12g}" if expected is None else name)
+        negative = float(min(phi.min(), 0.0))
+        worst = max(worst, -negative)
+        rows.append(Row("delta_moments", device, "float64", kernel, worst, 1e-12, None, worst <= 1e-12,
+                        "; ".join(notes) + "; phi >= 0"))
+    return rows
+
+
+def _random_setup(grid: Grid, n_points: int, seed: int, margin_cells: float = 3.0):
+    rng = np.random.default_rng(seed)
+    lo = np.array(grid.origin_cm) + margin_cells * grid.h_cm
+    hi = np.array(grid.origin_cm) + np.array(grid.extent_cm) - margin_cells * grid.h_cm
+    points = lo + (hi - lo) * rng.random((n_points, 3))
+    return rng, points
+
+
+def ib_adjoint(device: str, precision: str, quick: bool) -> list[Row]:
+    """<S F, u> h^3 = <F, J u> for random points, forces and velocities (also near the walls)."""
+    real, np_real = real_types(precision)
+    vec = wp.vec3d if precision == "float64" else wp.vec3f
+    grid = Grid((12, 10, 14), 1.0e-3, (-6.0e-3, -5.0e-3, 0.0))
+    rows = []
+    for kernel in ibk.KERNEL_NAMES:
+        rng, points = _random_setup(grid, 200, seed=11, margin_cells=-1.0)
+        forces = rng.standard_normal((200, 3))
+        coupling = IBCoupling(grid, kernel, device)
+        f = [wp.zeros(grid.face_shape(a), dtype=real, device=device) for a in range(3)]
+        u_np = [rng.standard_normal(grid.face_shape(a)) for a in range(3)]
+        u = [wp.array(q.astype(np_real), dtype=real, device=device) for q in u_np]
+        x = wp.array(points.astype(np_real), dtype=vec, device=device)
+        coupling.spread(x, wp.array(forces.astype(np_real), dtype=vec, device=device), f)
+        U = wp.zeros(200, dtype=vec, device=device)
+        coupling.interpolate(x, u, U)
+        lhs = sum(float(np.sum(fa.numpy().astype(np.float64) * ua)) for fa, ua in zip(f, u_np)) * grid.h_cm ** 3
+        rhs = float(np.sum(forces * U.numpy().astype(np.float64)))
+        err = abs(lhs - rhs) / abs(rhs)
+        tol = 1e-12 if precision == "float64" else 1e-5
+        rows.append(Row("ib_adjoint", device, precision, kernel, err, tol, None, err <= tol,
+                        "200 random points, some within the support of a wall"))
+    return rows
+
+
+def ib_interp_order(device: str, precision: str, quick: bool) -> list[Row]:
+    """Interpolating a smooth field converges at second order (every kernel here has the sum and
+    first-moment conditions, so the error is the second moment's: O(h^2))."""
+    real, np_real = real_types(precision)
+    vec = wp.vec3d if precision == "float64" else wp.vec3f
+    sizes = [8, 16, 32]
+    L = 1.0e-2
+    k = 2.0 * np.pi / L
+    rng = np.random.default_rng(5)
+    points = L * (0.3 + 0.4 * rng.random((100, 3)))  # well inside the box: no wall in any support
+    exact = np.stack([np.sin(k * points[:, 0]) * np.cos(k * points[:, 1]) * np.cos(k * points[:, 2])] * 3, 1)
+    rows = []
+    for kernel in ibk.KERNEL_NAMES:
+        errors = []
+        for n in sizes:
+            grid = Grid((n, n, n), L / n)
+            coupling = IBCoupling(grid, kernel, device)
+            fields = []
+            for a in range(3):
+                x, y, z = np.meshgrid(*grid.face_coordinates(a), indexing="ij")
+                fields.append(wp.array((np.sin(k * x) * np.cos(k * y) * np.cos(k * z)).astype(np_real),
+                                       dtype=real, device=device))
+            U = wp.zeros(len(points), dtype=vec, device=device)
+            coupling.interpolate(wp.array(points.astype(np_real), dtype=vec, device=device), fields, U)
+            errors.append(float(np.abs(U.numpy() - exact).max()))
+        order = observed_order(errors, sizes)[-1]
+        rows.append(Row("ib_interp_order", device, precision, f"{kernel} 8,16,32", errors[-1], 0.05, order,
+                        errors[-1] <= 0.05 and order >= 1.8,
+                        f"max error of sin-cos-cos at 100 points; errors {', '.join(f'{e:.2e}' for e in errors)}"))
+    return rows
+
+
+def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-sphere triangulation: an icosahedron subdivided ``level`` times. (vertices, triangles)."""
+    t = (1.0 + 5 ** 0.5) / 2.0
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+             (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
+             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    points = [np.array(v, float) / np.linalg.norm(v) for v in verts]
+    for _ in range(level):
+        midpoint = {}
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in midpoint:
+                m = points[a] + points[b]
+                points.append(m / np.linalg.norm(m))
+                midpoint[key] = len(points) - 1
+            return midpoint[key]
+
+        new_faces = []
+        for a, b, c in faces:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            new_faces += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new_faces
+    return np.array(points), np.array(faces)
+
+
+def sphere_membrane(centre, radius_cm: float, spacing_cm: float, sigma_dyn_cm: float):
+    """A closed spherical membrane: linear springs of rest length 1e-3 of an edge (nearly uniform
+    tension) along the edges of an icosphere with edges at most ``spacing_cm``, the tension set so
+    that the membrane's isotropic tension (sum of T L over twice the area) is ``sigma_dyn_cm``.
+    Returns (body, triangles)."""
+    level = 0
+    while 1.1 * radius_cm * 4.0 / (2 ** level * 3.8) > spacing_cm:  # icosahedron edge ~1.05 R
+        level += 1
+    unit, tri = icosphere(level)
+    edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+    points = np.asarray(centre) + radius_cm * unit
+    length = np.linalg.norm(points[edges[:, 1]] - points[edges[:, 0]], axis=1)
+    rest = 1e-3 * length
+    tension = sigma_dyn_cm * 2.0 * 4.0 * np.pi * radius_cm ** 2 / np.sum(length)  # one T for every link
+    kappa = tension / (length / rest - 1.0)
+    body = LagrangianBody(points, edges, np.full(len(edges), LAW_LINEAR), rest, kappa,
+                          np.zeros(len(edges)), np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
+    return body, tri
+
+
+def enclosed_volume(points: np.ndarray, tri: np.ndarray) -> float:
+    return float(np.sum(np.einsum("ij,ij->i", points[tri[:, 0]], np.cross(points[tri[:, 1]], points[tri[:, 2]]))) / 6.0)
+
+
+SIGMA_DYN_CM = 10.0  # about the leaflets' design tension p r
+
+
+def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
+    """A pressurized spherical membrane at rest in a closed box. At equilibrium the virial of the
+    membrane forces balances the pressure exactly, 3 V dp = sum over links of T L (any closed
+    shape, any mesh), so dp_exact follows from the final configuration; for a sphere of uniform
+    tension sigma it is Laplace's 2 sigma / R. The measured jump (mean p inside minus outside,
+    3 cells away from the membrane) must match within 5% on the finest grid, and the enclosed
+    volume drift by less than 0.5% over the run."""
+    sizes = [16, 24] if quick else [16, 32, 48]
+    width = 1.0e-2
+    radius = 0.3 * width
+    rows = []
+    for n in sizes:
+        h = width / n
+        table = {
+            "name": "membrane", "precision": precision,
+            "grid": {"cells": [n, n, n], "h_cm": h},
+            "fluid": {"density_g_cm3": 1.0, "viscosity_poise": 0.04},
+            "time": {"dt_s": 0.25 * h * h / (6 * 0.04), "end_time_s": 1.0},
+            "pressure_solver": {"rtol": 1e-10 if precision == "float64" else 1e-6, "max_iterations": 5000},
+            "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},
+        }
+        scene = parse_section(Scene, table, "<membrane>")
+        fluid = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
+        centre = np.full(3, width / 2)
+        body, tri = sphere_membrane(centre, radius, 0.5 * h, SIGMA_DYN_CM)
+        structure = IBStructure(body, precision, device)
+        integrator = IBIntegrator(fluid, structure, IBCoupling(fluid.grid, "IB_5", device))
+        volume0 = enclosed_volume(body.points_cm, tri)
+        steps = 100
+        for _ in range(steps):
+            integrator.step(scene.time.dt_s, 0.0, 0.0)
+        x = integrator.positions_numpy()
+        length = np.linalg.norm(x[body.link_ends[:, 1]] - x[body.link_ends[:, 0]], axis=1)
+        tension = body.link_kappa_dyn * (length / body.link_rest_length_cm - 1.0)
+        volume = enclosed_volume(x, tri)
+        dp_exact = float(np.sum(tension * length)) / (3.0 * volume)
+        p = fluid.pressure_numpy()
+        c = [fluid.grid.cell_centres(a) - centre[a] for a in range(3)]
+        rr = np.sqrt(c[0][:, None, None] ** 2 + c[1][None, :, None] ** 2 + c[2][None, None, :] ** 2)
+        dp = p[rr < radius - 3 * h].mean() - p[rr > radius + 3 * h].mean()
+        drift = abs(volume / volume0 - 1.0)
+        err = float(abs(dp / dp_exact - 1.0))
+        rows.append(Row("membrane_laplace", device, precision, f"{n}^3, {len(x)} points", err, 0.05, None,
+                        drift <= 0.005 and err <= 0.05,
+                        f"dp {dp:.5g} vs virial {dp_exact:.5g} (Laplace 2 sigma/R {2 * SIGMA_DYN_CM / radius:.5g}) "
+                        f"dyn/cm^2; volume drift {drift:.1e} (<= 5e-3) over {steps} steps"))
+    return rows
