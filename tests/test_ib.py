@@ -110,3 +110,19 @@ def test_spread_conserves_total_force_and_interpolation_reproduces_constants(dev
         out = wp.zeros(30, dtype=wp.vec3d, device=device)
         coupling.interpolate(x, const, out)
         np.testing.assert_allclose(out.numpy(), np.tile([1.0, 2.0, 3.0], (30, 1)), rtol=1e-13)
+
+
+def test_monitor_stops_a_blown_up_run_with_the_step_time_and_a_smaller_dt():
+    from zfwarp.errors import InstabilityError
+    from zfwarp.stability import StabilityMonitor
+
+    monitor = StabilityMonitor(max_speed_cm_s=10.0, every=5)
+    ok = [wp.full(4, 1.0, dtype=wp.float64), wp.zeros(4, dtype=wp.float64)]
+    assert monitor.check(5, 1e-5, 2e-6, ok) == 1.0
+    fast = [wp.full(4, 50.0, dtype=wp.float64)]
+    with pytest.raises(InstabilityError, match=r"step 10, t = 2e-05 s: the largest speed 50 cm/s.*dt = 1e-06 s"):
+        monitor.check(10, 2e-5, 2e-6, fast)
+    nan = [wp.array([0.0, float("nan")], dtype=wp.float64)]
+    with pytest.raises(InstabilityError, match="no longer finite"):
+        monitor.check(15, 3e-5, 2e-6, nan)
+    assert InstabilityError.exit_code == 3

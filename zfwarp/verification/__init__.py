@@ -50,4 +50,6 @@ def problems():
         "ib_adjoint": ib_problems.ib_adjoint,
         "ib_interp_order": ib_problems.ib_interp_order,
         "membrane_laplace": ib_problems.membrane_laplace,
+        "ib_tube_poiseuille": ib_problems.ib_tube_poiseuille,
+        "stability_limit": ib_problems.stability_limit,
     }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import warp as wp
 
@@ -221,4 +223,141 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
                         drift <= 0.005 and err <= 0.05,
                         f"dp {dp:.5g} vs virial {dp_exact:.5g} (Laplace 2 sigma/R {2 * SIGMA_DYN_CM / radius:.5g}) "
                         f"dyn/cm^2; volume drift {drift:.1e} (<= 5e-3) over {steps} steps"))
+    return rows
+
+
+def target_tube(grid: Grid, radius_cm: float, stiffness_dyn_cm: float, spacing_fraction: float = 0.5) -> LagrangianBody:
+    """A rigid tube along z through the whole box: rings of target points (no links)."""
+    h = grid.h_cm
+    centre = np.array(grid.origin_cm[:2]) + 0.5 * np.array(grid.extent_cm[:2])
+    m = int(np.ceil(2 * np.pi * radius_cm / (spacing_fraction * h)))
+    levels = int(round(grid.extent_cm[2] / (spacing_fraction * h)))
+    theta = 2 * np.pi * np.arange(m) / m
+    z = grid.origin_cm[2] + (np.arange(levels) + 0.5) * grid.extent_cm[2] / levels
+    Z, T = np.meshgrid(z, theta, indexing="ij")
+    points = np.stack([centre[0] + radius_cm * np.cos(T), centre[1] + radius_cm * np.sin(T), Z], -1).reshape(-1, 3)
+    n = len(points)
+    return LagrangianBody(points, np.zeros((0, 2), int), np.zeros(0, int), np.zeros(0), np.zeros(0), np.zeros(0),
+                          np.arange(n), np.full(n, stiffness_dyn_cm), points.copy())
+
+
+def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
+    """A rigid tube of target points in a box, driven by a pressure difference between disc lumens
+    of the tube's radius: the flux approaches Hagen-Poiseuille pi R^4 dP / (8 mu L) as h shrinks.
+    Reported: the error and the effective radius R_eff = (8 mu L Q / (pi dP))^(1/4) at three
+    resolutions. The IB wall has a width of about a cell, so R - R_eff is O(h): the tolerance is the
+    flux error of R_eff = R - 1.5 h, and the order (of R - R_eff) must be at least 0.9."""
+    sizes = [6, 8] if quick else [6, 8, 12]   # tube radius in cells
+    radius = 5.0e-3
+    mu = 0.04
+    dp = 10.0
+    errors, rows = [], []
+    for cells_per_radius in sizes:
+        h = radius / cells_per_radius
+        n = 2 * cells_per_radius + 8
+        nz = 8
+        t_end = 2.0 * radius ** 2 / mu  # the slowest pipe mode has decayed by exp(-11.6)
+        dt = 0.9 * h * h / (6 * mu)
+        steps = int(np.ceil(t_end / dt))
+        lumen = {"shape": "disc", "radius_cm": radius}
+        table = {
+            "name": "tube", "precision": precision,
+            "grid": {"cells": [n, n, nz], "h_cm": h, "origin_cm": [-n * h / 2, -n * h / 2, 0.0]},
+            "fluid": {"density_g_cm3": 1.0, "viscosity_poise": mu},
+            "time": {"dt_s": dt, "end_time_s": t_end},
+            "pressure_solver": {"rtol": 1e-10 if precision == "float64" else 1e-6, "max_iterations": 5000},
+            "boundary": {"inlet": {**lumen, "pressure_mmhg": dp / 1333.22}, "outlet": {**lumen, "pressure_mmhg": 0.0}},
+        }
+        scene = parse_section(Scene, table, "<tube>")
+        fluid = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
+        structure = IBStructure(target_tube(fluid.grid, radius, 50.0), precision, device)
+        integrator = IBIntegrator(fluid, structure, IBCoupling(fluid.grid, "IB_5", device))
+        for _ in range(steps):
+            integrator.step(dt, dp, 0.0)
+        length = nz * h
+        q = fluid.flux_z(nz // 2)
+        q_exact = np.pi * radius ** 4 * dp / (8 * mu * length)
+        r_eff = (8 * mu * length * q / (np.pi * dp)) ** 0.25
+        errors.append(radius - r_eff)
+        rows.append([cells_per_radius, abs(q / q_exact - 1.0), r_eff, h, q, q_exact])
+    out = []
+    for (cells, err, r_eff, h, q, q_exact), order in zip(rows, observed_order(errors, sizes)):
+        tol = 1.0 - (1.0 - 1.5 / cells) ** 4
+        passed = err <= tol and (order is None or order >= 0.9)
+        out.append(Row("ib_tube_poiseuille", device, precision, f"R = {cells} h", err, tol, order, passed,
+                       f"Q {q:.4g} vs Hagen-Poiseuille {q_exact:.4g} cm^3/s; R_eff = R - {(radius - r_eff) / h:.2f} h; "
+                       "order of R - R_eff >= 0.9"))
+    return out
+
+
+def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str) -> bool:
+    """True when the pressurized sphere runs ``steps`` steps of ``dt`` without the monitor tripping."""
+    from ..errors import InstabilityError
+    from ..stability import StabilityMonitor
+
+    width = 1.0e-2
+    h = width / n
+    table = {
+        "name": "stiff", "precision": precision,
+        "grid": {"cells": [n, n, n], "h_cm": h},
+        "fluid": {"density_g_cm3": 1.0, "viscosity_poise": 0.04},
+        "time": {"dt_s": dt, "end_time_s": 1.0},
+        "pressure_solver": {"rtol": 1e-8 if precision == "float64" else 1e-6, "max_iterations": 5000},
+        "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},
+    }
+    fluid = FluidSolver.from_scene(parse_section(Scene, table, "<stiff>"), device, command="zfwarp.verify")
+    body, _ = sphere_membrane(np.full(3, width / 2), 0.3 * width, 0.5 * h, sigma)
+    # perturb the sphere (an ellipsoid) so that the membrane oscillates
+    body.points_cm[:] = width / 2 + (body.points_cm - width / 2) * np.array([1.1, 1.0, 1.0 / 1.1])
+    integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_5", device))
+    monitor = StabilityMonitor(max_speed_cm_s=1.0e3, every=5)
+    try:
+        for step in range(1, steps + 1):
+            integrator.step(dt, 0.0, 0.0)
+            if monitor.due(step):
+                monitor.check(step, integrator.time_s, dt, fluid.state.velocity, integrator.positions)
+    except InstabilityError:
+        return False
+    except Exception as err:  # a CG that cannot converge on a blown-up field is also instability
+        from ..errors import SolverError
+
+        if isinstance(err, SolverError):
+            return False
+        raise
+    return True
+
+
+def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
+    """The largest stable dt of a stiff pressurized membrane (sigma = 2000 dyn/cm), found by
+    bisection at two grid spacings; every unstable run must be stopped by the monitor itself.
+    The row's error is the bisection's relative bracket width; the order is the scaling exponent
+    of dt_max with h (explicit IB with a membrane of fixed tension: about 1.5, from
+    dt ~ sqrt(rho h^3 / sigma))."""
+    sizes = [12, 16] if quick else [16, 24]
+    sigma = 2000.0
+    limits = []
+    for n in sizes:
+        h = 1.0e-2 / n
+        viscous = h * h / (6 * 0.04)
+        lo, hi = 1e-2 * viscous, viscous
+        if _stiff_sphere_run(n, hi, sigma, 200, device, precision):
+            limits.append((hi, hi))
+            continue
+        for _ in range(5 if quick else 7):
+            mid = math.sqrt(lo * hi)
+            if _stiff_sphere_run(n, mid, sigma, 200, device, precision):
+                lo = mid
+            else:
+                hi = mid
+        limits.append((lo, hi))
+    hs = [1.0e-2 / n for n in sizes]
+    scaling = math.log(limits[0][0] / limits[1][0]) / math.log(hs[0] / hs[1])
+    rows = []
+    for n, (lo, hi) in zip(sizes, limits):
+        width = hi / lo - 1.0
+        last = n == sizes[-1]
+        rows.append(Row("stability_limit", device, precision, f"{n}^3", width, 0.5, scaling if last else None,
+                        width <= 0.5 and lo < hi and (not last or 1.0 <= scaling <= 2.5),
+                        f"stable dt {lo:.3g} s, unstable {hi:.3g} s (viscous limit {(1e-2 / n) ** 2 / 0.24:.3g} s); "
+                        f"dt_max ~ h^{scaling:.2f} (1 to 2.5 required)"))
     return rows
