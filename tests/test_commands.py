@@ -45,5 +45,6 @@ def test_bench_runs_on_a_small_grid(tmp_path, run_module):
     result = run_module("zfwarp.bench", "--cells", "8,8,16", "--repeat", "2", "--json", str(path))
     assert result.returncode == 0, result.stderr
     rows = {r["name"]: r for r in json.loads(path.read_text())["rows"]}
-    assert set(rows) == {"copy", "cg_iteration", "pressure_solve", "fluid_step"}
+    assert set(rows) >= {"copy", "cg_iteration", "pressure_solve", "fluid_step", "spread_10k_sorted",
+                         "interp_10k_sorted", "forces_10k_sorted"}
     assert all(r["ms"] > 0 for r in rows.values())
