@@ -24,8 +24,9 @@ from ..kernels import arrays, cg, mac
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
-# Cells each CUDA thread of the CG kernels handles (python -m zfwarp.bench measures 1, 2, 4, 8).
-DEFAULT_CELLS_PER_THREAD_CUDA = 1
+# Cells each CUDA thread of the CG kernels handles. Measured on an H100, 104 x 104 x 256 float32
+# (benchmarks/results/2026-12-13-h100-ib): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
+DEFAULT_CELLS_PER_THREAD_CUDA = 8
 
 
 class PressureSolver:

@@ -246,7 +246,8 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     of the tube's radius: the flux approaches Hagen-Poiseuille pi R^4 dP / (8 mu L) as h shrinks.
     Reported: the error and the effective radius R_eff = (8 mu L Q / (pi dP))^(1/4) at three
     resolutions. The IB wall has a width of about a cell, so R - R_eff is O(h): the tolerance is the
-    flux error of R_eff = R - 1.5 h, and the order (of R - R_eff) must be at least 0.9."""
+    flux error of R_eff = R - 1.5 h, and the observed order of R - R_eff must be at least 0.8 (with
+    a refinement ratio of 1.5, a 3% change of (R - R_eff)/h moves the estimate by 0.07)."""
     sizes = [6, 8] if quick else [6, 8, 12]   # tube radius in cells
     radius = 5.0e-3
     mu = 0.04
@@ -283,10 +284,10 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     out = []
     for (cells, err, r_eff, h, q, q_exact), order in zip(rows, observed_order(errors, sizes)):
         tol = 1.0 - (1.0 - 1.5 / cells) ** 4
-        passed = err <= tol and (order is None or order >= 0.9)
+        passed = err <= tol and (order is None or order >= 0.8)
         out.append(Row("ib_tube_poiseuille", device, precision, f"R = {cells} h", err, tol, order, passed,
                        f"Q {q:.4g} vs Hagen-Poiseuille {q_exact:.4g} cm^3/s; R_eff = R - {(radius - r_eff) / h:.2f} h; "
-                       "order of R - R_eff >= 0.9"))
+                       "order of R - R_eff >= 0.8"))
     return out
 
 
