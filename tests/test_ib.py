@@ -126,3 +126,41 @@ def test_monitor_stops_a_blown_up_run_with_the_step_time_and_a_smaller_dt():
     with pytest.raises(InstabilityError, match="no longer finite"):
         monitor.check(15, 3e-5, 2e-6, nan)
     assert InstabilityError.exit_code == 3
+
+
+@pytest.fixture(scope="module")
+def coarse_valve():
+    """The valve of configs/zebrafish.toml at N = 48, without the tube (a few seconds)."""
+    import dataclasses
+    from pathlib import Path
+
+    from zfwarp.scene import load_scene
+    from zfwarp.valve.build import build_valve
+
+    scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml")
+    return build_valve(dataclasses.replace(scene.valve, n_circumferential=48), None).model
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_device_forces_on_the_valve_model_match_its_own_numpy_tensions(coarse_valve, device, precision):
+    """The FSI reads the valve model directly; its link and target forces on the device equal the
+    model's numpy link law (StructureModel.link_tension), summed per point, at a deformed state."""
+    model = coarse_valve
+    body = LagrangianBody.from_model(model)
+    rng = np.random.default_rng(8)
+    real = np.float64 if precision == "float64" else np.float32
+    # stretch some links; compare at the positions as the device holds them
+    moved = (model.points_cm + 2e-5 * rng.standard_normal(model.points_cm.shape)).astype(real).astype(np.float64)
+    structure = IBStructure(body, precision, device)
+    structure.positions.assign(moved.astype(real))
+    f = structure.compute_forces(structure.positions).numpy().astype(np.float64)
+    d = moved[model.link_ends[:, 1]] - moved[model.link_ends[:, 0]]
+    pull = (model.link_tension(moved) / np.linalg.norm(d, axis=1))[:, None] * d
+    expected = np.zeros_like(moved)
+    np.add.at(expected, model.link_ends[:, 0], pull)
+    np.add.at(expected, model.link_ends[:, 1], -pull)
+    np.add.at(expected, model.target_point, model.target_stiffness_dyn_cm[:, None]
+              * (model.target_position_cm - moved[model.target_point]))
+    scale = np.abs(expected).max()
+    # float32 arithmetic on lengths of ~3 um from coordinates of ~200 um (measured: 9e-7 of the scale)
+    np.testing.assert_allclose(f, expected, rtol=0, atol=(1e-11 if precision == "float64" else 1e-5) * scale)
