@@ -48,3 +48,26 @@ def test_bench_runs_on_a_small_grid(tmp_path, run_module):
     assert set(rows) >= {"copy", "cg_iteration", "pressure_solve", "fluid_step", "spread_10k_sorted",
                          "interp_10k_sorted", "forces_10k_sorted"}
     assert all(r["ms"] > 0 for r in rows.values())
+
+
+def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_path, run_module):
+    """A speed bound below what the duct reaches trips the monitor: exit 3, one line naming the
+    step, time and quantity, the last good state on disk, and no sample past it in the series."""
+    from pathlib import Path
+
+    scene = (Path(__file__).resolve().parent.parent / "configs" / "duct.toml").read_text()
+    scene += "\n[stability]\nmax_speed_cm_s = 0.004\ncheck_every = 5\n"
+    path = tmp_path / "fragile.toml"
+    path.write_text(scene)
+    out = tmp_path / "run"
+    result = run_module("zfwarp.simulate", "--config", str(path), "--out", str(out), "--no-progress")
+    assert result.returncode == 3, result.stderr
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("zfwarp.simulate: error: unstable at step ") and "largest speed" in last
+    assert "try dt = 7e-07 s" in last and "Traceback" not in result.stderr
+    with h5py.File(out / "last_good_state.h5") as f:
+        step = int(f.attrs["step"])
+        assert np.isfinite(f["w_cm_s"][:]).all() and np.abs(f["w_cm_s"][:]).max() <= 0.004
+    with h5py.File(out / "timeseries.h5") as f:
+        assert np.all(f["max_w_cm_s"][:] <= 0.004) and np.isfinite(f["q_outlet_ml_s"][:]).all()
+    assert f"step {step + 5}," in last

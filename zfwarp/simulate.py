@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -40,6 +41,12 @@ def _parse(argv):
     return args
 
 
+def _state_arrays(solver) -> dict:
+    """Host copies of the fluid state, kept as the last good state between checks."""
+    u, v, w = solver.velocity_numpy()
+    return {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": solver.pressure_numpy()}
+
+
 def duct_reference(scene: Scene, solver) -> float | None:
     """Exact steady flux (cm^3/s) when the scene is a rectangular duct open over both z faces."""
     b = scene.boundary
@@ -62,7 +69,8 @@ def main(argv=None) -> int:
 
     from .device import device_description, resolve_device
     from .fluid.solver import FluidSolver
-    from .output import prepare_output_dir, write_json, write_timeseries
+    from .output import prepare_output_dir, write_json, write_state, write_timeseries
+    from .stability import StabilityMonitor
 
     device = resolve_device(args.device)
     out = prepare_output_dir(args.out, scene.name, args.overwrite)
@@ -78,29 +86,43 @@ def main(argv=None) -> int:
     every = max(1, steps // 200)
     series = {"t_s": [], "q_inlet_ml_s": [], "q_outlet_ml_s": [], "cg_iterations": [], "max_w_cm_s": []}
 
+    monitor = StabilityMonitor.from_config(scene.stability)
+    last_good = {"step": 0, "time_s": 0.0, "fields": _state_arrays(solver)}
+
     print(f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {solver.grid.shape} cells, "
           f"h = {solver.grid.h_cm * 1e4:g} um, dt = {dt:g} s, {steps} steps, {scene.precision}, "
           f"{device_description(device)}")
     started = time.perf_counter()
     bar = tqdm(total=steps, unit="step", disable=args.no_progress, dynamic_ncols=True)
-    for n in range(1, steps + 1):
-        try:
-            iterations = solver.step(dt, p_in, p_out)
-        except SolverError as err:
-            raise InstabilityError(f"step {n}, t = {solver.state.time_s:.6g} s: {err}") from None
-        if n % every == 0 or n == steps:
-            w = solver.state.velocity[2].numpy()
-            q_out = float(w[:, :, nz].sum()) * solver.grid.h_cm ** 2
-            series["t_s"].append(solver.state.time_s)
-            series["q_inlet_ml_s"].append(float(w[:, :, 0].sum()) * solver.grid.h_cm ** 2)
-            series["q_outlet_ml_s"].append(q_out)
-            series["cg_iterations"].append(iterations)
-            series["max_w_cm_s"].append(float(np.abs(w).max()))
-            if not math.isfinite(q_out):
-                raise InstabilityError(f"step {n}, t = {solver.state.time_s:.6g} s: the outlet flux is {q_out}; "
-                                       f"try a smaller dt than {dt:g} s")
-            bar.set_postfix_str(f"t={solver.state.time_s * 1e3:.3f} ms Q={q_out / ML_PER_UL:.4g} ul/s")
-        bar.update(1)
+    try:
+        for n in range(1, steps + 1):
+            try:
+                iterations = solver.step(dt, p_in, p_out)
+            except SolverError as err:
+                raise InstabilityError(f"unstable at step {n}, t = {solver.state.time_s:.6g} s: {err}") from None
+            sample = n % every == 0 or n == steps
+            if sample or monitor.due(n):
+                monitor.check(n, solver.state.time_s, dt, solver.state.velocity)
+                last_good = {"step": n, "time_s": solver.state.time_s, "fields": _state_arrays(solver)}
+            if sample:
+                w = solver.state.velocity[2].numpy()
+                q_out = float(w[:, :, nz].sum()) * solver.grid.h_cm ** 2
+                series["t_s"].append(solver.state.time_s)
+                series["q_inlet_ml_s"].append(float(w[:, :, 0].sum()) * solver.grid.h_cm ** 2)
+                series["q_outlet_ml_s"].append(q_out)
+                series["cg_iterations"].append(iterations)
+                series["max_w_cm_s"].append(float(np.abs(w).max()))
+                bar.set_postfix_str(f"t={solver.state.time_s * 1e3:.3f} ms Q={q_out / ML_PER_UL:.4g} ul/s")
+            bar.update(1)
+    except InstabilityError:
+        bar.close()
+        # what was computed up to the last good check is kept, and nothing after it
+        write_timeseries(out / "timeseries.h5", series, {"scene": scene.name, "stopped": "unstable"})
+        write_state(out / "last_good_state.h5", last_good["fields"],
+                    {"step": last_good["step"], "time_s": last_good["time_s"], "scene_hash": scene.hash})
+        print(f"wrote the last good state (step {last_good['step']}) to {out}/last_good_state.h5 and the time "
+              f"series up to it to {out}/timeseries.h5", file=sys.stderr)
+        raise
     bar.close()
     wall = time.perf_counter() - started
 

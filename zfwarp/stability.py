@@ -9,13 +9,28 @@ naming the step, the time, the quantity, the value and a smaller time step to tr
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from .config import option
 from .errors import InstabilityError
 
 
+@dataclass(frozen=True)
+class StabilityConfig:
+    """Scene block ``[stability]``: when a run counts as unstable and is stopped (exit code 3)."""
+
+    max_speed_cm_s: float = option(500.0, doc="largest fluid speed allowed (cm/s); the valve's jets reach ~20",
+                                   gt=0.0)
+    check_every: int = option(10, doc="steps between checks (each check reads the velocity back)", ge=1)
+
+
 class StabilityMonitor:
+    @classmethod
+    def from_config(cls, cfg: StabilityConfig) -> "StabilityMonitor":
+        return cls(cfg.max_speed_cm_s, cfg.check_every)
+
     def __init__(self, max_speed_cm_s: float, every: int = 10):
         self.max_speed_cm_s = max_speed_cm_s
         self.every = max(1, every)

@@ -58,6 +58,19 @@ def write_timeseries(path: Path, columns: dict[str, list], attrs: dict) -> None:
     os.replace(tmp, path)
 
 
+def write_state(path: Path, arrays: dict[str, np.ndarray], attrs: dict) -> None:
+    """Write a solver state (named arrays and scalar attributes) to HDF5 through a rename."""
+    import h5py
+
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        for name, value in arrays.items():
+            f.create_dataset(name, data=value, compression="gzip", compression_opts=1)
+        for key, value in attrs.items():
+            f.attrs[key] = value
+    os.replace(tmp, path)
+
+
 def _plain(value):
     if isinstance(value, np.generic):
         return value.item()
