@@ -36,6 +36,18 @@ BB = 4
 N_SLOTS = 5
 
 
+@wp.struct
+class CellLoop:
+    """Which cells a CG kernel's threads visit, and the lumen masks that shape the operator."""
+
+    n: wp.vec3i                           # cells along x, y, z
+    size: int                             # nx ny nz
+    threads: int                          # launched threads, a multiple of BLOCK
+    per_thread: int                       # cells a thread handles, threads apart
+    lumen_lo: wp.array2d(dtype=wp.int32)
+    lumen_hi: wp.array2d(dtype=wp.int32)
+
+
 @wp.func
 def block_add(s: wp.array(dtype=wp.float64), slot: int, value: wp.float64):
     wp.tile_atomic_add(s, wp.tile_sum(wp.tile(value)), offset=slot)
@@ -54,12 +66,7 @@ def cg_start(
     x: wp.array(dtype=Any),
     r: wp.array(dtype=Any),
     p: wp.array(dtype=Any),
-    n: wp.vec3i,
-    size: int,
-    threads: int,
-    per_thread: int,
-    lumen_lo: wp.array2d(dtype=wp.int32),
-    lumen_hi: wp.array2d(dtype=wp.int32),
+    loop: CellLoop,
     s: wp.array(dtype=wp.float64),
 ):
     """r = b - A x, p = D^-1 r; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r, s[BB] += b.b (s zeroed first)."""
@@ -67,12 +74,12 @@ def cg_start(
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
     bb = wp.float64(0.0)
-    for it in range(per_thread):
-        c = t + it * threads
-        if c < size:
-            cell = cell_of(c, n)
-            rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
-            zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+    for it in range(loop.per_thread):
+        c = t + it * loop.threads
+        if c < loop.size:
+            cell = cell_of(c, loop.n)
+            rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
+            zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi))
             r[c] = rc
             p[c] = zc
             rz += wp.float64(rc) * wp.float64(zc)
@@ -87,12 +94,7 @@ def cg_start(
 def cg_apply(
     p: wp.array(dtype=Any),
     ap: wp.array(dtype=Any),
-    n: wp.vec3i,
-    size: int,
-    threads: int,
-    per_thread: int,
-    lumen_lo: wp.array2d(dtype=wp.int32),
-    lumen_hi: wp.array2d(dtype=wp.int32),
+    loop: CellLoop,
     s: wp.array(dtype=wp.float64),
 ):
     """K1: Ap = A p and s[PAP] += p.Ap."""
@@ -102,11 +104,11 @@ def cg_apply(
         s[RZ_NEW] = wp.float64(0.0)
         s[RR] = wp.float64(0.0)
     pap = wp.float64(0.0)
-    for it in range(per_thread):
-        c = t + it * threads
-        if c < size:
-            cell = cell_of(c, n)
-            apc = pressure_stencil(p, cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+    for it in range(loop.per_thread):
+        c = t + it * loop.threads
+        if c < loop.size:
+            cell = cell_of(c, loop.n)
+            apc = pressure_stencil(p, cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
             ap[c] = apc
             pap += wp.float64(p[c]) * wp.float64(apc)
     block_add(s, PAP, pap)
@@ -118,12 +120,7 @@ def cg_update(
     r: wp.array(dtype=Any),
     p: wp.array(dtype=Any),
     ap: wp.array(dtype=Any),
-    n: wp.vec3i,
-    size: int,
-    threads: int,
-    per_thread: int,
-    lumen_lo: wp.array2d(dtype=wp.int32),
-    lumen_hi: wp.array2d(dtype=wp.int32),
+    loop: CellLoop,
     s: wp.array(dtype=wp.float64),
 ):
     """K2: x += a p, r -= a Ap with a = rz / pAp; s[RZ_NEW] += r.D^-1 r, s[RR] += r.r."""
@@ -134,15 +131,15 @@ def cg_update(
     alpha = wp.float64(0.0)
     if pap > wp.float64(0.0):
         alpha = s[RZ] / pap
-    for it in range(per_thread):
-        c = t + it * threads
-        if c < size:
+    for it in range(loop.per_thread):
+        c = t + it * loop.threads
+        if c < loop.size:
             a = type(x[c])(alpha)
             x[c] = x[c] + a * p[c]
             rc = r[c] - a * ap[c]
             r[c] = rc
-            cell = cell_of(c, n)
-            d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi))
+            cell = cell_of(c, loop.n)
+            d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi))
             rr_c = wp.float64(rc) * wp.float64(rc)
             rr += rr_c
             rz += rr_c / d
@@ -154,12 +151,7 @@ def cg_update(
 def cg_direction(
     r: wp.array(dtype=Any),
     p: wp.array(dtype=Any),
-    n: wp.vec3i,
-    size: int,
-    threads: int,
-    per_thread: int,
-    lumen_lo: wp.array2d(dtype=wp.int32),
-    lumen_hi: wp.array2d(dtype=wp.int32),
+    loop: CellLoop,
     s: wp.array(dtype=wp.float64),
 ):
     """K3: p = D^-1 r + b p with b = rz_new / rz."""
@@ -170,11 +162,11 @@ def cg_direction(
     beta = wp.float64(0.0)
     if rz > wp.float64(0.0):
         beta = s[RZ_NEW] / rz
-    for it in range(per_thread):
-        c = t + it * threads
-        if c < size:
-            cell = cell_of(c, n)
-            d = pressure_diagonal(cell[0], cell[1], cell[2], n, lumen_lo, lumen_hi)
+    for it in range(loop.per_thread):
+        c = t + it * loop.threads
+        if c < loop.size:
+            cell = cell_of(c, loop.n)
+            d = pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
             rc = r[c]
             p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
 

@@ -107,6 +107,16 @@ def face_position(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64):
     return s
 
 
+@wp.func
+def point_stencil(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: int):
+    """The a-faces around point x: the first index along each axis and the 1-D weights."""
+    s = face_position(x, a, origin, inv_h)
+    width = support_of(kernel)
+    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
+    return (start, axis_weights(s[0], start[0], width, kernel), axis_weights(s[1], start[1], width, kernel),
+            axis_weights(s[2], start[2], width, kernel))
+
+
 @wp.kernel
 def spread(
     points: wp.array(dtype=Any),
@@ -120,10 +130,8 @@ def spread(
 ):
     """f += sum_l F_l delta_h(x - X_l) on the faces of each component; one thread per (point, axis)."""
     p, a = wp.tid()
-    x = points[p]
-    s = face_position(x, a, origin, inv_h)
+    start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
-    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
     inv_h3 = type(forces[p][0])(inv_h * inv_h * inv_h)
     value = forces[p][a] * inv_h3
     shape = wp.vec3i(f_u.shape[0], f_u.shape[1], f_u.shape[2])
@@ -131,9 +139,6 @@ def spread(
         shape = wp.vec3i(f_v.shape[0], f_v.shape[1], f_v.shape[2])
     elif a == 2:
         shape = wp.vec3i(f_w.shape[0], f_w.shape[1], f_w.shape[2])
-    wx = axis_weights(s[0], start[0], width, kernel)
-    wy = axis_weights(s[1], start[1], width, kernel)
-    wz = axis_weights(s[2], start[2], width, kernel)
     for di in range(width):
         i = start[0] + di
         if i < 0 or i >= shape[0]:
@@ -169,19 +174,14 @@ def interpolate(
 ):
     """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (point, axis)."""
     p, a = wp.tid()
-    x = points[p]
-    s = face_position(x, a, origin, inv_h)
+    start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
-    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
     q = u
     if a == 1:
         q = v
     elif a == 2:
         q = w
     total = type(out[p][0])(0.0)
-    wx = axis_weights(s[0], start[0], width, kernel)
-    wy = axis_weights(s[1], start[1], width, kernel)
-    wz = axis_weights(s[2], start[2], width, kernel)
     for di in range(width):
         i = start[0] + di
         if i < 0 or i >= q.shape[0]:

@@ -98,3 +98,9 @@ def test_cli_bad_scene_is_one_line_and_exit_2(tmp_path, run_module):
     assert "Traceback" not in result.stderr
     assert result.stderr.strip().splitlines()[-1] == f"zfwarp.simulate: error: {path} [grid] h_cm = 'small': " \
                                                      "expected a number"
+
+
+def test_numeric_choices_are_checked(tmp_path):
+    path = _write(tmp_path, 'name = "v"\n[valve]\nn_leaflets = 3\n')
+    with pytest.raises(ConfigError, match=r"\[valve\] n_leaflets = 3: expected one of 2"):
+        load_scene(path)

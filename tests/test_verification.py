@@ -1,4 +1,5 @@
-"""The verification problems (fluid and immersed boundary) at their smallest sizes, on every device and in both precisions.
+"""The verification problems (fluid and immersed boundary) at their smallest sizes, on every
+device and in both precisions.
 
 Each problem compares the solver with an exact answer (series solutions, a manufactured flow, a
 closed-form damping decay) or with scipy's sparse direct solve; see zfwarp/verification.

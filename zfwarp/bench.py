@@ -277,7 +277,8 @@ def main(argv=None) -> int:
         row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs
     report = {"zfwarp": __version__, "commit": _git_commit(), "device": device_description(device),
               "host": platform.node(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "precision": args.precision,
-              "cells": list(cells), "repeat": repeat, "command": "python -m zfwarp.bench " + " ".join(sys.argv[1:] if argv is None else argv),
+              "cells": list(cells), "repeat": repeat,
+              "command": "python -m zfwarp.bench " + " ".join(sys.argv[1:] if argv is None else argv),
               "rows": rows}
     print(f"zfwarp.bench on {report['device']}, {cells[0]}x{cells[1]}x{cells[2]} cells, {args.precision}")
     print(f"{'kernel':<16} {'ms':>10} {'MB moved':>10} {'GB/s':>9} {'of copy':>8}  note")

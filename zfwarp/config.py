@@ -86,18 +86,21 @@ def _convert(value, tp, where: str, file: str, section: str):
     raise TypeError(f"unsupported option type {tp!r}")
 
 
+_BOUNDS = (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
+           ("lt", lambda a, b: a < b, "<"), ("le", lambda a, b: a <= b, "<="))
+
+
 def _check_range(value, meta: dict, where: str) -> None:
     items = value if isinstance(value, tuple) else (value,)
     if meta.get("length") is not None and isinstance(value, tuple) and len(value) != meta["length"]:
         raise ConfigError(f"{where} = {list(value)!r}: expected {meta['length']} values")
     for v in items:
-        if not isinstance(v, (int, float)) or isinstance(v, bool):
-            if meta.get("choices") is not None and v not in meta["choices"]:
-                choices = ", ".join(repr(c) for c in meta["choices"])
-                raise ConfigError(f"{where} = {v!r}: expected one of {choices}")
+        if meta.get("choices") is not None and v not in meta["choices"]:
+            choices = ", ".join(repr(c) for c in meta["choices"])
+            raise ConfigError(f"{where} = {v!r}: expected one of {choices}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
             continue
-        for key, ok, word in (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
-                              ("lt", lambda a, b: a < b, "<"), ("le", lambda a, b: a <= b, "<=")):
+        for key, ok, word in _BOUNDS:
             bound = meta.get(key)
             if bound is not None and not ok(v, bound):
                 raise ConfigError(f"{where} = {v!r}: expected a value {word} {bound}")

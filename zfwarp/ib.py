@@ -146,7 +146,8 @@ class IBIntegrator:
             f.zero_()
         if self.scheme == "midpoint":
             c.interpolate(x, velocity, self._u_old)
-            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_old, r(0.5 * dt_s), self._half])
+            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device,
+                      inputs=[x, self._u_old, r(0.5 * dt_s), self._half])
             where = self._half
             c.interpolate(where, velocity, self._u_old)
         else:

@@ -62,10 +62,13 @@ class PressureSolver:
     def set_cells_per_thread(self, count: int) -> None:
         """Record the CG launches with each thread handling ``count`` cells."""
         self.cells_per_thread = count
-        threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
-        common = [self.n, self.size, threads, count, self.lumen_lo, self.lumen_hi, self._s]
+        loop = cg.CellLoop()
+        loop.n, loop.size, loop.per_thread = self.n, self.size, count
+        loop.threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
+        loop.lumen_lo, loop.lumen_hi = self.lumen_lo, self.lumen_hi
         record = lambda kernel, vectors: wp.launch(  # noqa: E731
-            kernel, dim=threads, block_dim=cg.BLOCK, device=self.device, inputs=vectors + common, record_cmd=True)
+            kernel, dim=loop.threads, block_dim=cg.BLOCK, device=self.device, inputs=vectors + [loop, self._s],
+            record_cmd=True)
         self._start = record(cg.cg_start, [self.rhs, self.solution, self._r, self._p])
         self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
                            record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),

@@ -20,7 +20,8 @@ from ..units import CM_PER_UM, mmhg_to_dyn_cm2
 class ValveConfig:
     """Scene block ``[valve]``: design-based elasticity of a bicuspid valve (model.md 1-5)."""
 
-    n_leaflets: int = option(2, doc="number of leaflets (bicuspid, Sievers type 0)", choices=(2,))
+    n_leaflets: int = option(2, doc="number of leaflets (bicuspid, Sievers type 0; only the bicuspid open "
+                             "configuration is built)", choices=(2,))
     n_circumferential: int = option(384, doc="N, points around the annulus (divisible by 2 x n_leaflets)",
                                     ge=6)
     n_radial: int | None = option(None, doc="K, points from annulus to free edge (default N/6 + 1)", ge=3)
@@ -62,8 +63,6 @@ class ValveConfig:
 
     def __post_init__(self):
         n, nl = self.n_circumferential, self.n_leaflets
-        if nl != 2:   # ``choices`` is not checked for numbers by the parser, so here
-            raise ValueError(f"n_leaflets = {nl!r}: expected 2 (only the bicuspid open configuration is built)")
         if n % (2 * nl) != 0:
             raise ValueError(f"n_circumferential = {n}: expected a multiple of 2 x n_leaflets = {2 * nl} "
                              "(each leaflet needs an even number of columns)")
