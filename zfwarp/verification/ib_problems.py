@@ -291,7 +291,8 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     return out
 
 
-def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str) -> bool:
+def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str,
+                      scheme: str = "midpoint") -> bool:
     """True when the pressurized sphere runs ``steps`` steps of ``dt`` without the monitor tripping."""
     from ..errors import InstabilityError
     from ..stability import StabilityMonitor
@@ -310,7 +311,8 @@ def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, 
     body, _ = sphere_membrane(np.full(3, width / 2), 0.3 * width, 0.5 * h, sigma)
     # perturb the sphere (an ellipsoid) so that the membrane oscillates
     body.points_cm[:] = width / 2 + (body.points_cm - width / 2) * np.array([1.1, 1.0, 1.0 / 1.1])
-    integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_5", device))
+    integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_5", device),
+                              scheme)
     monitor = StabilityMonitor(max_speed_cm_s=1.0e3, every=5)
     try:
         for step in range(1, steps + 1):
@@ -336,21 +338,21 @@ def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
     dt ~ sqrt(rho h^3 / sigma))."""
     sizes = [12, 16] if quick else [16, 24]
     sigma = 2000.0
-    limits = []
-    for n in sizes:
-        h = 1.0e-2 / n
-        viscous = h * h / (6 * 0.04)
+
+    def bisect(n: int, scheme: str):
+        viscous = (1.0e-2 / n) ** 2 / (6 * 0.04)
         lo, hi = 1e-2 * viscous, viscous
-        if _stiff_sphere_run(n, hi, sigma, 200, device, precision):
-            limits.append((hi, hi))
-            continue
+        if _stiff_sphere_run(n, hi, sigma, 200, device, precision, scheme):
+            return hi, hi
         for _ in range(5 if quick else 7):
             mid = math.sqrt(lo * hi)
-            if _stiff_sphere_run(n, mid, sigma, 200, device, precision):
+            if _stiff_sphere_run(n, mid, sigma, 200, device, precision, scheme):
                 lo = mid
             else:
                 hi = mid
-        limits.append((lo, hi))
+        return lo, hi
+
+    limits = [bisect(n, "midpoint") for n in sizes]
     hs = [1.0e-2 / n for n in sizes]
     scaling = math.log(limits[0][0] / limits[1][0]) / math.log(hs[0] / hs[1])
     rows = []
@@ -361,4 +363,9 @@ def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
                         width <= 0.5 and lo < hi and (not last or 1.0 <= scaling <= 2.5),
                         f"stable dt {lo:.3g} s, unstable {hi:.3g} s (viscous limit {(1e-2 / n) ** 2 / 0.24:.3g} s); "
                         f"dt_max ~ h^{scaling:.2f} (1 to 2.5 required)"))
+    if not quick:  # the same membrane with forward Euler, for comparison with the midpoint rule
+        lo, hi = bisect(sizes[0], "euler")
+        rows.append(Row("stability_limit", device, precision, f"{sizes[0]}^3 euler", hi / lo - 1.0, 0.5, None,
+                        hi / lo - 1.0 <= 0.5 and lo < hi,
+                        f"forward Euler: stable dt {lo:.3g} s, unstable {hi:.3g} s (midpoint: {limits[0][0]:.3g} s)"))
     return rows
