@@ -59,7 +59,7 @@ def run_scene(scene: Scene, device: str, steps: int | None = None) -> FluidSolve
     return solver
 
 
-def _duct_gradient() -> float:
+def _duct_pressure_drop_dyn_cm2() -> float:
     return mmhg_to_dyn_cm2(DUCT_PRESSURE_MMHG)
 
 
@@ -72,7 +72,7 @@ def duct_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     for n in sizes:
         solver = run_scene(duct_scene(n, precision, t_end), device)
         grid = solver.grid
-        G = _duct_gradient() / (grid.shape[2] * grid.h_cm)
+        G = _duct_pressure_drop_dyn_cm2() / (grid.shape[2] * grid.h_cm)
         x, y = grid.cell_centres(0)[:, None], grid.cell_centres(1)[None, :]
         w_exact = exact.duct_velocity(x, y, DUCT_WIDTH_CM / 2, DUCT_WIDTH_CM / 2, G, MU_POISE)
         w = solver.velocity_numpy()[2][:, :, grid.shape[2] // 2]
@@ -98,12 +98,12 @@ def duct_startup(device: str, precision: str, quick: bool) -> list[Row]:
     scene = duct_scene(n, precision, times[-1])
     solver = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
     grid = solver.grid
-    G = _duct_gradient() / (grid.shape[2] * grid.h_cm)
+    G = _duct_pressure_drop_dyn_cm2() / (grid.shape[2] * grid.h_cm)
     rows = []
     for t in times:
         dt, steps = _dt_for(t - solver.state.time_s, grid.h_cm, nu, fraction=0.3)
         for _ in range(steps):
-            solver.step(dt, _duct_gradient(), 0.0)
+            solver.step(dt, _duct_pressure_drop_dyn_cm2(), 0.0)
         q = solver.flux_z(grid.shape[2] // 2)
         q_exact = float(exact.duct_startup_flow_rate(solver.state.time_s, DUCT_WIDTH_CM / 2, DUCT_WIDTH_CM / 2,
                                                      G, MU_POISE, nu)[0])
