@@ -212,6 +212,12 @@ def pressure_apply(
     out[flat(i, j, k, n)] = pressure_stencil(x, i, j, k, n, lumen_lo, lumen_hi)
 
 
+@wp.func
+def net_outflow(u: wp.array3d(dtype=Any), v: wp.array3d(dtype=Any), w: wp.array3d(dtype=Any), i: int, j: int, k: int):
+    """h times the divergence of the face velocities at cell (i, j, k)."""
+    return (u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k]) + (w[i, j, k + 1] - w[i, j, k])
+
+
 @wp.kernel
 def pressure_rhs(
     u: wp.array3d(dtype=Any),
@@ -227,8 +233,7 @@ def pressure_rhs(
 ):
     """rhs = -div_scale * h div(u*) + 2 P on lumen faces, div_scale = rho h / dt (flat cells)."""
     i, j, k = wp.tid()
-    div_h = (u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k]) + (w[i, j, k + 1] - w[i, j, k])
-    out = -div_scale * div_h
+    out = -div_scale * net_outflow(u, v, w, i, j, k)
     lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
     two = type(p_lo)(2.0)
     if lumen[0] != 0:
@@ -279,8 +284,7 @@ def divergence(
 ):
     """Cell-centred divergence of the face velocity field."""
     i, j, k = wp.tid()
-    div[i, j, k] = inv_h * ((u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k])
-                            + (w[i, j, k + 1] - w[i, j, k]))
+    div[i, j, k] = inv_h * net_outflow(u, v, w, i, j, k)
 
 
 declare_real_overloads(momentum_predict, pressure_apply, pressure_rhs, project, divergence)
