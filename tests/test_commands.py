@@ -71,3 +71,16 @@ def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_pat
     with h5py.File(out / "timeseries.h5") as f:
         assert np.all(f["max_w_cm_s"][:] <= 0.004) and np.isfinite(f["q_outlet_ml_s"][:]).all()
     assert f"step {step + 5}," in last
+
+
+def test_the_duct_example_runs_and_approaches_the_exact_flux():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "examples" / "duct_flow.py"
+    result = subprocess.run([sys.executable, str(script), "1072"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    last = result.stdout.strip().splitlines()[-1]
+    ratio = float(last.split("(")[1].split()[0])
+    assert abs(ratio - 1.015) < 0.002  # +1.5% at 16 cells across (second order; docs/fluid.md)
