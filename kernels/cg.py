@@ -23,7 +23,7 @@ from typing import Any
 import warp as wp
 
 from ._overloads import declare_real_overloads
-from .mac import pressure_diagonal, pressure_stencil
+from .mac import lumen_faces
 
 BLOCK = 256
 
@@ -38,26 +38,73 @@ N_SLOTS = 5
 
 @wp.struct
 class CellLoop:
-    """Which cells a CG kernel's threads visit, and the lumen masks that shape the operator."""
+    """Which cells a CG kernel's threads visit, and each cell's stencil code (``cell_codes``)."""
 
-    n: wp.vec3i                           # cells along x, y, z
+    code: wp.array(dtype=wp.uint8)        # per cell: which neighbours exist, which z faces are lumen
+    stride_i: int                         # ny nz: the flat offset of the i-neighbour
+    stride_j: int                         # nz
     size: int                             # nx ny nz
     threads: int                          # launched threads, a multiple of BLOCK
     per_thread: int                       # cells a thread handles, threads apart
-    lumen_lo: wp.array2d(dtype=wp.int32)
-    lumen_hi: wp.array2d(dtype=wp.int32)
+
+
+@wp.kernel
+def cell_codes(n: wp.vec3i, lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
+               code: wp.array(dtype=wp.uint8)):
+    """Encode the operator of ``mac.pressure_stencil`` per cell, so that the CG kernels need no
+    (i, j, k): bits 0-5 the neighbours i-1, i+1, j-1, j+1, k-1, k+1; bits 6, 7 lumen faces at
+    z low and z high. (Index arithmetic and boundary branches made the CG compute-bound.)"""
+    i, j, k = wp.tid()
+    bits = 0
+    if i > 0:
+        bits = bits | 1
+    if i < n[0] - 1:
+        bits = bits | 2
+    if j > 0:
+        bits = bits | 4
+    if j < n[1] - 1:
+        bits = bits | 8
+    if k > 0:
+        bits = bits | 16
+    if k < n[2] - 1:
+        bits = bits | 32
+    lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
+    bits = bits | (64 * lumen[0]) | (128 * lumen[1])
+    code[(i * n[1] + j) * n[2] + k] = wp.uint8(bits)
+
+
+@wp.func
+def coded_diagonal(bits: int):
+    """The diagonal of A: one per neighbour, two per lumen face."""
+    count = 0
+    for b in range(6):
+        count += (bits >> b) & 1
+    return count + 2 * ((bits >> 6) & 1) + 2 * ((bits >> 7) & 1)
+
+
+@wp.func
+def coded_stencil(x: wp.array(dtype=Any), c: int, bits: int, loop: CellLoop):
+    """(A x) at flat cell c."""
+    xc = x[c]
+    s = type(xc)(coded_diagonal(bits)) * xc
+    if bits & 1:
+        s = s - x[c - loop.stride_i]
+    if bits & 2:
+        s = s - x[c + loop.stride_i]
+    if bits & 4:
+        s = s - x[c - loop.stride_j]
+    if bits & 8:
+        s = s - x[c + loop.stride_j]
+    if bits & 16:
+        s = s - x[c - 1]
+    if bits & 32:
+        s = s - x[c + 1]
+    return s
 
 
 @wp.func
 def block_add(s: wp.array(dtype=wp.float64), slot: int, value: wp.float64):
     wp.tile_atomic_add(s, wp.tile_sum(wp.tile(value)), offset=slot)
-
-
-@wp.func
-def cell_of(c: int, n: wp.vec3i):
-    k = c % n[2]
-    ij = c / n[2]
-    return wp.vec3i(ij / n[1], ij % n[1], k)
 
 
 @wp.kernel
@@ -77,9 +124,9 @@ def cg_start(
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            cell = cell_of(c, loop.n)
-            rc = b[c] - pressure_stencil(x, cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
-            zc = rc / type(rc)(pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi))
+            bits = int(loop.code[c])
+            rc = b[c] - coded_stencil(x, c, bits, loop)
+            zc = rc / type(rc)(coded_diagonal(bits))
             r[c] = rc
             p[c] = zc
             rz += wp.float64(rc) * wp.float64(zc)
@@ -107,8 +154,7 @@ def cg_apply(
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            cell = cell_of(c, loop.n)
-            apc = pressure_stencil(p, cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
+            apc = coded_stencil(p, c, int(loop.code[c]), loop)
             ap[c] = apc
             pap += wp.float64(p[c]) * wp.float64(apc)
     block_add(s, PAP, pap)
@@ -138,8 +184,7 @@ def cg_update(
             x[c] = x[c] + a * p[c]
             rc = r[c] - a * ap[c]
             r[c] = rc
-            cell = cell_of(c, loop.n)
-            d = wp.float64(pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi))
+            d = wp.float64(coded_diagonal(int(loop.code[c])))
             rr_c = wp.float64(rc) * wp.float64(rc)
             rr += rr_c
             rz += rr_c / d
@@ -165,8 +210,7 @@ def cg_direction(
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            cell = cell_of(c, loop.n)
-            d = pressure_diagonal(cell[0], cell[1], cell[2], loop.n, loop.lumen_lo, loop.lumen_hi)
+            d = coded_diagonal(int(loop.code[c]))
             rc = r[c]
             p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
 

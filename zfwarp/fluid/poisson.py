@@ -55,6 +55,8 @@ class PressureSolver:
         self.solution = vector()
         self._r, self._p, self._ap = vector(), vector(), vector()
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
+        self._codes = wp.zeros(self.size, dtype=wp.uint8, device=device)
+        wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, self._codes])
         self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda else 1))
         self.iterations: list[int] = []
         self.residuals: list[float] = []
@@ -63,9 +65,10 @@ class PressureSolver:
         """Record the CG launches with each thread handling ``count`` cells."""
         self.cells_per_thread = count
         loop = cg.CellLoop()
-        loop.n, loop.size, loop.per_thread = self.n, self.size, count
+        loop.code = self._codes
+        loop.stride_i, loop.stride_j = self.grid.shape[1] * self.grid.shape[2], self.grid.shape[2]
+        loop.size, loop.per_thread = self.size, count
         loop.threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
-        loop.lumen_lo, loop.lumen_hi = self.lumen_lo, self.lumen_hi
         record = lambda kernel, vectors: wp.launch(  # noqa: E731
             kernel, dim=loop.threads, block_dim=cg.BLOCK, device=self.device, inputs=vectors + [loop, self._s],
             record_cmd=True)
