@@ -27,6 +27,9 @@ FLOAT32_RTOL_FLOOR = 1e-6
 # Cells each CUDA thread of the CG kernels handles. Measured on an H100, 104 x 104 x 256 float32
 # (benchmarks/results/2026-12-13-h100-ib): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
 DEFAULT_CELLS_PER_THREAD_CUDA = 8
+# On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md entry 5) every count above 1 was
+# faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
+DEFAULT_CELLS_PER_THREAD_CPU = 4
 
 
 class PressureSolver:
@@ -57,7 +60,8 @@ class PressureSolver:
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
         self._codes = wp.zeros(self.size, dtype=wp.uint8, device=device)
         wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, self._codes])
-        self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda else 1))
+        self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda
+                                                        else DEFAULT_CELLS_PER_THREAD_CPU))
         self.iterations: list[int] = []
         self.residuals: list[float] = []
 
