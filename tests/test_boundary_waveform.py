@@ -8,9 +8,8 @@ from scipy.integrate import quad
 
 from zfwarp.boundary.config import InletConfig
 from zfwarp.boundary.reconstruction import SHIPPED, TARGETS, evaluate, ventricular_shape_mmhg
-from zfwarp.boundary.waveform import (FourierWaveform, cosine_bump, cosine_bump_transform, load_waveform,
-                                      piecewise_linear_fourier, read_coefficient_file, waveform_from_trace,
-                                      write_coefficient_file)
+from zfwarp.boundary.waveform import (cosine_bump, cosine_bump_transform, load_waveform,
+                                      piecewise_linear_fourier, read_coefficient_file, waveform_from_trace)
 from zfwarp.config import parse_section
 from zfwarp.errors import ConfigError
 from zfwarp.units import DYN_CM2_PER_MMHG

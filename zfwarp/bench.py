@@ -166,7 +166,6 @@ def _bench_ib(rows, record, timer, solver, device, precision, repeat, is_cuda):
             ms = timer(lambda: coupling.interpolate(x, solver.state.velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
                    f"IB_5, {n} points x 3 components x 125 reads")
-        del x, f, u, structure
     if is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)

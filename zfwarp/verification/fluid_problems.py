@@ -9,8 +9,8 @@ import warp as wp
 
 from ..config import parse_section
 from ..device import real_types
-from ..fluid.boundary import FluidBoundary, lumen_mask
-from ..fluid.config import LumenConfig, PressureSolverConfig
+from ..fluid.boundary import lumen_mask
+from ..fluid.config import LumenConfig
 from ..fluid.poisson import PressureSolver
 from ..fluid.solver import FluidSolver
 from ..grid import Grid
