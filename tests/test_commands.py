@@ -84,3 +84,62 @@ def test_the_duct_example_runs_and_approaches_the_exact_flux():
     last = result.stdout.strip().splitlines()[-1]
     ratio = float(last.split("(")[1].split()[0])
     assert abs(ratio - 1.015) < 0.002  # +1.5% at 16 cells across (second order; docs/fluid.md)
+
+
+IB_SCENE = """
+name = "valve_box"
+precision = "float32"
+[grid]
+cells = [24, 24, 25]
+h_cm = 2.0e-3
+origin_cm = [-0.024, -0.024, -0.01]
+[fluid]
+viscosity_poise = 0.04
+[time]
+dt_s = 1.0e-6
+end_time_s = 3.0e-5
+[pressure_solver]
+rtol = 1e-6
+[boundary.inlet]
+shape = "disc"
+radius_cm = 0.01815
+pressure_mmhg = 0.5
+[boundary.outlet]
+shape = "disc"
+radius_cm = 0.01815
+[damping]
+outside_radius_cm = 0.01815
+[ib]
+model_file = "MODEL"
+"""
+
+
+def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
+    """The valve model (N = 48, no tube) from build_valve in a 20 um box: the coupled step runs,
+    the leaflets move a little, and flow goes through the open valve."""
+    import dataclasses
+    from pathlib import Path
+
+    from zfwarp.scene import load_scene
+    from zfwarp.valve.build import build_valve
+    from zfwarp.valve.model import save_h5
+
+    scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml")
+    save_h5(build_valve(dataclasses.replace(scene.valve, n_circumferential=48), None).model, tmp_path / "valve.h5")
+    config = tmp_path / "valve_box.toml"
+    config.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "valve.h5")))
+    result = run_module("zfwarp.simulate", "--config", str(config), "--out", str(tmp_path / "run"), "--no-progress")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["structure_points"] == 1458 and summary["delta"] == "IB_5"
+    assert 0.0 < summary["max_point_displacement_um"] < 5.0
+    assert summary["q_outlet_ul_s"] > 0.0
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "missing.h5")))
+    result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run2"), "--no-progress")
+    assert result.returncode == 2 and "[ib] model_file" in result.stderr and "Traceback" not in result.stderr
+    (tmp_path / "junk.h5").write_text("not hdf5")
+    bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "junk.h5")))
+    result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run3"), "--no-progress")
+    assert result.returncode == 2 and "not a zfwarp structure model" in result.stderr

@@ -9,10 +9,12 @@ explicit midpoint rule of the authors' IBAMR runs, or forward Euler).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import warp as wp
 
+from .config import option
 from .device import real_types
 from .errors import ConfigError
 from .fluid.solver import FluidSolver
@@ -20,6 +22,40 @@ from .grid import Grid
 from .kernels import ib as ibk
 
 LAW_EXPONENTIAL, LAW_LINEAR = 0, 1
+
+
+@dataclass(frozen=True)
+class IBConfig:
+    """Scene block ``[ib]``: a Lagrangian structure immersed in the fluid."""
+
+    model_file: str = option(doc="structure model (HDF5), as python -m zfwarp.build_valve writes it; "
+                                 "relative paths from the working directory")
+    delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
+    scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
+
+
+def load_body(path: str | Path) -> LagrangianBody:
+    """Read a structure model file; a missing or malformed file is a one-line ConfigError."""
+    from .valve.model import load_h5
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"[ib] model_file = {str(path)!r}: no such file (python -m zfwarp.build_valve writes one)")
+    try:
+        body = LagrangianBody.from_model(load_h5(path))
+    except (OSError, KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"[ib] model_file = {str(path)!r}: not a zfwarp structure model ({err})") from None
+    n = len(body.points_cm)
+    checks = [(body.points_cm.ndim == 2 and body.points_cm.shape[1] == 3, "points_cm of shape (n, 3)"),
+              (body.link_ends.ndim == 2 and body.link_ends.shape[1] == 2, "link_ends of shape (m, 2)"),
+              (body.link_ends.size == 0 or (body.link_ends.min() >= 0 and body.link_ends.max() < n),
+               "link ends that index the points"),
+              (body.target_point.size == 0 or (body.target_point.min() >= 0 and body.target_point.max() < n),
+               "targets that index the points")]
+    for ok, expected in checks:
+        if not ok:
+            raise ConfigError(f"[ib] model_file = {str(path)!r}: expected {expected}")
+    return body
 
 
 @dataclass

@@ -14,6 +14,7 @@ from pathlib import Path
 from .config import ConfigError, config_hash, option, parse_section, read_toml
 from .fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
 from .grid import GridConfig
+from .ib import IBConfig
 from .stability import StabilityConfig
 from .valve.config import TubeConfig, ValveConfig
 
@@ -32,6 +33,7 @@ class Scene:
     boundary: BoundaryConfig = option(default_factory=BoundaryConfig, doc="[boundary] inlet and outlet lumens")
     damping: DampingConfig = option(default_factory=DampingConfig, doc="[damping] feedback damping regions")
     stability: StabilityConfig = option(default_factory=StabilityConfig, doc="[stability] when a run is stopped")
+    ib: IBConfig | None = option(None, doc="[ib] an immersed structure model")
     valve: ValveConfig | None = option(None, doc="[valve] design-based elasticity of the valve (zfwarp.valve)")
     tube: TubeConfig | None = option(None, doc="[tube] the Lagrangian test chamber around the valve")
 

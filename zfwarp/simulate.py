@@ -3,8 +3,10 @@
     python -m zfwarp.simulate [--config FILE] [--device cpu|cuda] [--out DIR] [--steps N] [--overwrite]
 
 The default scene is configs/duct.toml: pressure-driven flow in a square duct, run from rest to
-steady state and compared with the exact series solution. Writes DIR/summary.json and
-DIR/timeseries.h5 (t, inlet and outlet flux, CG iterations, max |w|).
+steady state and compared with the exact series solution. A scene with an [ib] block immerses a
+structure model (python -m zfwarp.build_valve writes one) and advances it with the coupled step.
+Writes DIR/summary.json and DIR/timeseries.h5 (t, inlet and outlet flux, CG iterations, max |w|);
+a run that goes unstable stops with exit code 3 and DIR/last_good_state.h5.
 """
 
 from __future__ import annotations
@@ -41,10 +43,13 @@ def _parse(argv):
     return args
 
 
-def _state_arrays(solver) -> dict:
-    """Host copies of the fluid state, kept as the last good state between checks."""
+def _state_arrays(solver, integrator=None) -> dict:
+    """Host copies of the state, kept as the last good state between checks."""
     u, v, w = solver.velocity_numpy()
-    return {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": solver.pressure_numpy()}
+    state = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": solver.pressure_numpy()}
+    if integrator is not None:
+        state["points_cm"] = integrator.positions_numpy()
+    return state
 
 
 def duct_reference(scene: Scene, solver) -> float | None:
@@ -75,6 +80,14 @@ def main(argv=None) -> int:
     device = resolve_device(args.device)
     out = prepare_output_dir(args.out, scene.name, args.overwrite)
     solver = FluidSolver.from_scene(scene, device)
+    integrator = None
+    if scene.ib is not None:  # a structure in the fluid: the coupled step advances both
+        from .ib import IBCoupling, IBIntegrator, IBStructure, load_body
+
+        structure = IBStructure(load_body(scene.ib.model_file), scene.precision, device)
+        integrator = IBIntegrator(solver, structure, IBCoupling(solver.grid, scene.ib.delta, device),
+                                  scene.ib.scheme)
+    stepper = integrator or solver
     dt = scene.time.dt_s
     if dt > solver.max_stable_dt():
         raise ConfigError(f"{scene.source} [time] dt_s = {dt:g}: above the explicit viscous limit "
@@ -87,7 +100,8 @@ def main(argv=None) -> int:
     series = {"t_s": [], "q_inlet_ml_s": [], "q_outlet_ml_s": [], "cg_iterations": [], "max_w_cm_s": []}
 
     monitor = StabilityMonitor.from_config(scene.stability)
-    last_good = {"step": 0, "time_s": 0.0, "fields": _state_arrays(solver)}
+    last_good = {"step": 0, "time_s": 0.0, "fields": _state_arrays(solver, integrator)}
+    start_points = last_good["fields"].get("points_cm")
 
     print(f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {solver.grid.shape} cells, "
           f"h = {solver.grid.h_cm * 1e4:g} um, dt = {dt:g} s, {steps} steps, {scene.precision}, "
@@ -97,13 +111,14 @@ def main(argv=None) -> int:
     try:
         for n in range(1, steps + 1):
             try:
-                iterations = solver.step(dt, p_in, p_out)
+                iterations = stepper.step(dt, p_in, p_out)
             except SolverError as err:
                 raise InstabilityError(f"unstable at step {n}, t = {solver.state.time_s:.6g} s: {err}") from None
             sample = n % every == 0 or n == steps
             if sample or monitor.due(n):
-                monitor.check(n, solver.state.time_s, dt, solver.state.velocity)
-                last_good = {"step": n, "time_s": solver.state.time_s, "fields": _state_arrays(solver)}
+                monitor.check(n, solver.state.time_s, dt, solver.state.velocity,
+                              None if integrator is None else integrator.positions)
+                last_good = {"step": n, "time_s": solver.state.time_s, "fields": _state_arrays(solver, integrator)}
             if sample:
                 w = solver.state.velocity[2].numpy()
                 q_out = float(w[:, :, nz].sum()) * solver.grid.h_cm ** 2
@@ -134,7 +149,11 @@ def main(argv=None) -> int:
         "cg_iterations_mean": float(np.mean(iterations)), "cg_iterations_max": int(np.max(iterations)),
         "q_outlet_ul_s": series["q_outlet_ml_s"][-1] / ML_PER_UL,
     }
-    reference = duct_reference(scene, solver)
+    if integrator is not None:
+        moved = np.linalg.norm(integrator.positions_numpy() - start_points, axis=1)
+        summary.update({"structure_points": int(moved.size), "delta": scene.ib.delta, "scheme": scene.ib.scheme,
+                        "max_point_displacement_um": float(moved.max() * 1e4)})
+    reference = None if integrator is not None else duct_reference(scene, solver)
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL
         summary["q_relative_error"] = summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] - 1.0
