@@ -135,6 +135,14 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     assert 0.0 < summary["max_point_displacement_um"] < 5.0
     assert summary["q_outlet_ul_s"] > 0.0
 
+    # a speed bound below what the flow reaches stops the coupled run: exit 3, points kept
+    fragile = tmp_path / "fragile.toml"
+    fragile.write_text(config.read_text() + "\n[stability]\nmax_speed_cm_s = 0.01\ncheck_every = 5\n")
+    result = run_module("zfwarp.simulate", "--config", str(fragile), "--out", str(tmp_path / "run4"), "--no-progress")
+    assert result.returncode == 3 and "unstable at step" in result.stderr.strip().splitlines()[-1]
+    with h5py.File(tmp_path / "run4" / "last_good_state.h5") as f:
+        assert f["points_cm"].shape == (1458, 3) and np.isfinite(f["points_cm"][:]).all()
+
     bad = tmp_path / "bad.toml"
     bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "missing.h5")))
     result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run2"), "--no-progress")
