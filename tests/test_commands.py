@@ -147,6 +147,7 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "missing.h5")))
     result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run2"), "--no-progress")
     assert result.returncode == 2 and "[ib] model_file" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "run2").exists()  # bad input writes nothing
     (tmp_path / "junk.h5").write_text("not hdf5")
     bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "junk.h5")))
     result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run3"), "--no-progress")

@@ -78,7 +78,6 @@ def main(argv=None) -> int:
     from .stability import StabilityMonitor
 
     device = resolve_device(args.device)
-    out = prepare_output_dir(args.out, scene.name, args.overwrite)
     solver = FluidSolver.from_scene(scene, device)
     integrator = None
     if scene.ib is not None:  # a structure in the fluid: the coupled step advances both
@@ -92,6 +91,7 @@ def main(argv=None) -> int:
     if dt > solver.max_stable_dt():
         raise ConfigError(f"{scene.source} [time] dt_s = {dt:g}: above the explicit viscous limit "
                           f"h^2 / (6 nu) = {solver.max_stable_dt():.3g} s")
+    out = prepare_output_dir(args.out, scene.name, args.overwrite)  # once the inputs are known to be good
     steps = args.steps or int(math.ceil(scene.time.end_time_s / dt - 1e-9))
     p_in = mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg)
     p_out = mmhg_to_dyn_cm2(scene.boundary.outlet.pressure_mmhg)
