@@ -51,9 +51,9 @@ class CellLoop:
 @wp.kernel
 def cell_codes(n: wp.vec3i, lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
                code: wp.array(dtype=wp.uint8)):
-    """Encode the operator of ``mac.pressure_stencil`` per cell, so that the CG kernels need no
-    (i, j, k): bits 0-5 the neighbours i-1, i+1, j-1, j+1, k-1, k+1; bits 6, 7 lumen faces at
-    z low and z high. (Index arithmetic and boundary branches made the CG compute-bound.)"""
+    """Encode the pressure operator (see mac.py) per cell, so that its kernels need no (i, j, k):
+    bits 0-5 the neighbours i-1, i+1, j-1, j+1, k-1, k+1; bits 6, 7 lumen faces at z low and
+    z high. (Index arithmetic and boundary branches made the CG compute-bound.)"""
     i, j, k = wp.tid()
     bits = 0
     if i > 0:
@@ -105,6 +105,13 @@ def coded_stencil(x: wp.array(dtype=Any), c: int, bits: int, loop: CellLoop):
 @wp.func
 def block_add(s: wp.array(dtype=wp.float64), slot: int, value: wp.float64):
     wp.tile_atomic_add(s, wp.tile_sum(wp.tile(value)), offset=slot)
+
+
+@wp.kernel
+def pressure_apply(x: wp.array(dtype=Any), out: wp.array(dtype=Any), loop: CellLoop):
+    """out = A x (flat cell arrays); one thread per cell."""
+    c = wp.tid()
+    out[c] = coded_stencil(x, c, int(loop.code[c]), loop)
 
 
 @wp.kernel
@@ -215,4 +222,4 @@ def cg_direction(
             p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
 
 
-declare_real_overloads(cg_start, cg_apply, cg_update, cg_direction)
+declare_real_overloads(pressure_apply, cg_start, cg_apply, cg_update, cg_direction)

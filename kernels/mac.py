@@ -14,7 +14,8 @@ ghost is the negated nearest value, which puts zero velocity on the wall halfway
 
 The pressure system is scaled by h^2: A p = sum over faces of (p_c - p_n) for interior faces,
 2 (p_c - P) on lumen faces (P moved to the right-hand side), nothing on walls. A is symmetric
-positive (semi-)definite; it is singular only when no face is a lumen.
+positive (semi-)definite; it is singular only when no face is a lumen. Its stencil lives with the
+CG that solves it (``cg.py``); ``pressure_rhs`` here puts the 2 P terms on the right-hand side.
 
 Every kernel is generic over float32 / float64 (``Any``); the host passes scalars already typed
 as the arrays' scalar type. Overloads for both are declared below so one module build serves both.
@@ -152,64 +153,8 @@ def lumen_faces(i: int, j: int, k: int, n: wp.vec3i,
 
 
 @wp.func
-def pressure_diagonal(i: int, j: int, k: int, n: wp.vec3i,
-                      lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
-    """Number of interior neighbours plus 2 per lumen face: the diagonal of A."""
-    count = 0
-    if i > 0:
-        count += 1
-    if i < n[0] - 1:
-        count += 1
-    if j > 0:
-        count += 1
-    if j < n[1] - 1:
-        count += 1
-    if k > 0:
-        count += 1
-    if k < n[2] - 1:
-        count += 1
-    lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
-    return count + 2 * (lumen[0] + lumen[1])
-
-
-@wp.func
 def flat(i: int, j: int, k: int, n: wp.vec3i):
     return (i * n[1] + j) * n[2] + k
-
-
-@wp.func
-def pressure_stencil(x: wp.array(dtype=Any), i: int, j: int, k: int, n: wp.vec3i,
-                     lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
-    """(A x) at cell (i, j, k), x a flat cell array."""
-    c = flat(i, j, k, n)
-    xc = x[c]
-    s = type(xc)(pressure_diagonal(i, j, k, n, lumen_lo, lumen_hi)) * xc
-    if i > 0:
-        s = s - x[c - n[1] * n[2]]
-    if i < n[0] - 1:
-        s = s - x[c + n[1] * n[2]]
-    if j > 0:
-        s = s - x[c - n[2]]
-    if j < n[1] - 1:
-        s = s - x[c + n[2]]
-    if k > 0:
-        s = s - x[c - 1]
-    if k < n[2] - 1:
-        s = s - x[c + 1]
-    return s
-
-
-@wp.kernel
-def pressure_apply(
-    x: wp.array(dtype=Any),
-    n: wp.vec3i,
-    lumen_lo: wp.array2d(dtype=wp.int32),
-    lumen_hi: wp.array2d(dtype=wp.int32),
-    out: wp.array(dtype=Any),
-):
-    """out = A x, A the h^2-scaled negative Laplacian (flat cell arrays)."""
-    i, j, k = wp.tid()
-    out[flat(i, j, k, n)] = pressure_stencil(x, i, j, k, n, lumen_lo, lumen_hi)
 
 
 @wp.func
@@ -287,4 +232,4 @@ def divergence(
     div[i, j, k] = inv_h * net_outflow(u, v, w, i, j, k)
 
 
-declare_real_overloads(momentum_predict, pressure_apply, pressure_rhs, project, divergence)
+declare_real_overloads(momentum_predict, pressure_rhs, project, divergence)

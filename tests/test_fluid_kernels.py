@@ -6,9 +6,9 @@ import warp as wp
 
 from zfwarp.fluid.boundary import FluidBoundary, lumen_mask
 from zfwarp.fluid.config import LumenConfig, PressureSolverConfig
+from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.grid import Grid
-from zfwarp.kernels import mac
 from zfwarp.verification.fluid_problems import reference_pressure_matrix
 
 GRID = Grid((6, 7, 9), 2.0e-3, (-6.0e-3, -7.0e-3, 0.0))
@@ -32,10 +32,11 @@ def test_pressure_operator_matches_scipy_assembly(device, precision):
     real = wp.float64 if precision == "float64" else wp.float32
     x = np.random.default_rng(0).standard_normal(GRID.n_cells)
     out = wp.zeros(GRID.n_cells, dtype=real, device=device)
-    wp.launch(mac.pressure_apply, dim=GRID.shape, device=device,
-              inputs=[wp.array(x, dtype=real, device=device), wp.vec3i(*GRID.shape),
-                      wp.array(lo.astype(np.int32), dtype=wp.int32, device=device),
-                      wp.array(hi.astype(np.int32), dtype=wp.int32, device=device), out])
+    # the operator the CG solves with: its per-cell stencil codes and its stencil
+    solver = PressureSolver(GRID, wp.array(lo.astype(np.int32), dtype=wp.int32, device=device),
+                            wp.array(hi.astype(np.int32), dtype=wp.int32, device=device), real, device,
+                            rtol=1e-6)
+    solver.apply(wp.array(x, dtype=real, device=device), out)
     expected = reference_pressure_matrix(GRID.shape, lo, hi) @ x
     tol = 1e-12 if precision == "float64" else 1e-5
     np.testing.assert_allclose(out.numpy(), expected, rtol=0, atol=tol * np.abs(expected).max())

@@ -166,7 +166,6 @@ class IBIntegrator:
         self._u_old = structure.new_points()
         self._u_new = structure.new_points()
         self.time_s = 0.0
-        self.step_count = 0
 
     @property
     def positions(self) -> wp.array:
@@ -197,7 +196,6 @@ class IBIntegrator:
         else:
             wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_new, r(dt_s), x])
         self.time_s += dt_s
-        self.step_count += 1
         return iterations
 
     def positions_numpy(self) -> np.ndarray:

@@ -20,7 +20,7 @@ import warp as wp
 
 from ..errors import ConfigError, SolverError
 from ..grid import Grid
-from ..kernels import arrays, cg, mac
+from ..kernels import arrays, cg
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
@@ -81,11 +81,11 @@ class PressureSolver:
                            record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),
                            record(cg.cg_direction, [self._r, self._p])]
         self._graph = None
+        self._loop = loop
 
     def apply(self, x: wp.array, out: wp.array) -> None:
-        """out = A x (flat cell arrays)."""
-        wp.launch(mac.pressure_apply, dim=self.grid.shape, device=self.device,
-                  inputs=[x, self.n, self.lumen_lo, self.lumen_hi, out])
+        """out = A x (flat cell arrays): the operator the CG solves with."""
+        wp.launch(cg.pressure_apply, dim=self.size, device=self.device, inputs=[x, out, self._loop])
 
     def _iterate(self, count: int) -> None:
         for _ in range(count):
