@@ -83,6 +83,63 @@ def is_open_face(a: int, idx: wp.vec3i, n: wp.vec3i,
     return lumen_hi[idx[0], idx[1]] != 0
 
 
+@wp.func
+def unit(a: int, d: int):
+    return wp.where(a == d, 1, 0)
+
+
+@wp.func
+def advect_diffuse_interior(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any), qc: wp.array3d(dtype=Any),
+                            a: int, b: int, c: int, i: int, j: int, k: int):
+    """(h^2 lap q, 2 h (u . grad) q) at an a-face whose stencil reads no ghost value.
+
+    The same stencil as ``advect_diffuse_boundary`` with plain integer offsets: on the CPU it is
+    several times cheaper than the ghost-aware path (index vectors and per-axis branches).
+    """
+    ai, aj, ak = unit(a, 0), unit(a, 1), unit(a, 2)
+    bi, bj, bk = unit(b, 0), unit(b, 1), unit(b, 2)
+    ci, cj, ck = unit(c, 0), unit(c, 1), unit(c, 2)
+    q0 = q[i, j, k]
+    qa_p, qa_m = q[i + ai, j + aj, k + ak], q[i - ai, j - aj, k - ak]
+    qb_p, qb_m = q[i + bi, j + bj, k + bk], q[i - bi, j - bj, k - bk]
+    qc_p, qc_m = q[i + ci, j + cj, k + ck], q[i - ci, j - cj, k - ck]
+    vb = (qb[i, j, k] + qb[i - ai, j - aj, k - ak] + qb[i + bi, j + bj, k + bk]
+          + qb[i + bi - ai, j + bj - aj, k + bk - ak])
+    vc = (qc[i, j, k] + qc[i - ai, j - aj, k - ak] + qc[i + ci, j + cj, k + ck]
+          + qc[i + ci - ai, j + cj - aj, k + ck - ak])
+    quarter = type(q0)(0.25)
+    lap = qa_p + qa_m + qb_p + qb_m + qc_p + qc_m - type(q0)(6.0) * q0
+    adv = q0 * (qa_p - qa_m) + quarter * (vb * (qb_p - qb_m) + vc * (qc_p - qc_m))
+    return lap, adv
+
+
+@wp.func
+def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any), qc: wp.array3d(dtype=Any),
+                            a: int, b: int, c: int, idx: wp.vec3i, n: wp.vec3i):
+    """(h^2 lap q, 2 h (u . grad) q) at any open a-face, ghost values from ``sample``."""
+    q0 = q[idx[0], idx[1], idx[2]]
+    lap = type(q0)(-6.0) * q0
+    adv = type(q0)(0.0)
+    for d in range(3):
+        qp = sample(q, a, shifted(idx, d, 1), n)
+        qm = sample(q, a, shifted(idx, d, -1), n)
+        lap = lap + qp + qm
+        vel = q0
+        if d == b:
+            vel = transverse_velocity(qb, b, a, idx, n)
+        elif d == c:
+            vel = transverse_velocity(qc, c, a, idx, n)
+        adv = adv + vel * (qp - qm)
+    return lap, adv
+
+
+@wp.func
+def reads_no_ghost(a: int, i: int, j: int, k: int, n: wp.vec3i):
+    """True when the momentum stencil of a-face (i, j, k) stays inside the stored arrays."""
+    lo = wp.min(wp.min(i, j), k) >= 1
+    return lo and i <= n[0] - 2 + unit(a, 0) and j <= n[1] - 2 + unit(a, 1) and k <= n[2] - 2 + unit(a, 2)
+
+
 @wp.kernel
 def momentum_predict(
     q: wp.array3d(dtype=Any),
@@ -116,24 +173,17 @@ def momentum_predict(
     if not is_open_face(a, idx, n, lumen_lo, lumen_hi):
         q_star[i, j, k] = zero
         return
-    qc0 = q[i, j, k]
-    lap = type(dt)(-6.0) * qc0
+    lap = zero
     adv = zero
-    half = type(dt)(0.5)
-    for d in range(3):
-        qp = sample(q, a, shifted(idx, d, 1), n)
-        qm = sample(q, a, shifted(idx, d, -1), n)
-        lap = lap + qp + qm
-        vel = qc0
-        if d == b:
-            vel = transverse_velocity(qb, b, a, idx, n)
-        elif d == c:
-            vel = transverse_velocity(qc, c, a, idx, n)
-        adv = adv + vel * (qp - qm) * half * inv_h
+    if reads_no_ghost(a, i, j, k, n):
+        lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k)
+    else:
+        lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n)
+    adv = adv * type(dt)(0.5) * inv_h
     old = adv_prev[i, j, k]
     adv_prev[i, j, k] = adv
     rhs = -(adv_new_weight * adv + adv_old_weight * old) + nu * lap * inv_h * inv_h + force[i, j, k] * inv_rho
-    value = qc0 + dt * rhs
+    value = q[i, j, k] + dt * rhs
     if use_damping != 0:
         value = value / (type(dt)(1.0) + dt * damping[i, j, k] * inv_rho)
     q_star[i, j, k] = value
