@@ -1,0 +1,36 @@
+"""``python -m zfwarp.pictures RUN_DIR [--out DIR]``: the paper's figures as PNGs from a run directory.
+
+Reads RUN_DIR/timeseries.h5, RUN_DIR/summary.json and the ParaView series under RUN_DIR/vtk/ and
+writes waveforms.png, valve_side_w.png, valve_en_face.png, valve_angled.png,
+streamlines_peak_systole.png, mechanics_systole.png and mechanics_diastole.png (docs/outputs.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .cli import run
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.pictures",
+                                     description="PNG pictures of a valve run, like the paper's figures.")
+    parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
+    parser.add_argument("--out", type=Path, help="where the PNGs go (default RUN_DIR/pictures)")
+    args = parser.parse_args(argv)
+    from .output.pictures import make_pictures
+    report = make_pictures(args.run_dir, args.out)
+    if report["metrics_error"]:
+        print(f"{report['metrics_error']}; systole is not marked and the snapshots are the largest valve flow "
+              "and the last one")
+    for name, renderer in report["written"].items():
+        fell_back = renderer == "matplotlib" and name != "waveforms"
+        print(f"wrote {name}.png ({renderer}{': pyvista could not render it' if fell_back else ''})")
+    for name, reason in report["skipped"].items():
+        print(f"skipped {name}.png: {reason}")
+    return 0
+
+
+if __name__ == "__main__":
+    run(main, "python -m zfwarp.pictures")
