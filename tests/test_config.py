@@ -1,6 +1,9 @@
 """Scene parsing: good files become frozen dataclasses; bad ones one-line ConfigErrors."""
 
 import dataclasses
+import math
+import types
+import typing
 
 import pytest
 from hypothesis import given, settings
@@ -75,20 +78,70 @@ def test_unreadable_files(tmp_path):
         load_scene(_write(tmp_path, "name = "))
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.dictionaries(st.sampled_from(["name", "precision", "grid", "fluid", "time", "boundary", "bogus"]),
-                       st.one_of(st.integers(), st.floats(), st.text(max_size=5), st.booleans(),
-                                 st.lists(st.integers(), max_size=4),
-                                 st.dictionaries(st.sampled_from(["cells", "h_cm", "dt_s", "inlet", "x"]),
-                                                 st.one_of(st.integers(), st.floats(), st.text(max_size=3),
-                                                           st.lists(st.integers(-3, 9), max_size=4)),
-                                                 max_size=3)),
-                       max_size=5))
+# -- fuzzing: tables shaped like scenes, built from the Scene dataclass itself, so that every block
+# (and every block added later) is covered. Most values are valid, so that parsing goes deep (into
+# the blocks' cross-checks); the rest are at or just past a bound, or of any type at all.
+ANY = st.one_of(st.integers(), st.floats(), st.text(max_size=4), st.booleans(), st.lists(st.integers(), max_size=4),
+                st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+
+
+def _mostly(valid, *others):
+    """``valid`` nine times in ten, else one of ``others`` (one_of alone would pick each half the time)."""
+    return st.integers(0, 9).flatmap(lambda i: valid if i < 9 else st.one_of(others))
+
+
+def _number(tp, meta):
+    low = next((meta[k] for k in ("ge", "gt") if meta.get(k) is not None), -1e3)
+    high = next((meta[k] for k in ("le", "lt") if meta.get(k) is not None), max(low, 0) + 1e3)
+    edges = [v for b in (low, high) for v in (b, b - 1, b + 1, b * (1 - 1e-12), b * (1 + 1e-12))]
+    if tp is int:
+        return _mostly(st.integers(math.ceil(low), math.floor(high)), st.sampled_from(edges).map(int), ANY)
+    valid = st.floats(low, high, exclude_min=meta.get("gt") is not None, exclude_max=meta.get("lt") is not None)
+    return _mostly(valid, st.sampled_from(edges), st.floats(), ANY)
+
+
+def _values(tp, meta):
+    """Values for an option of annotation ``tp`` with the checks ``meta``."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return st.one_of([_values(arg, meta) for arg in typing.get_args(tp) if arg is not type(None)])
+    if origin is tuple:  # the bounds and choices apply to each item
+        item = _values(typing.get_args(tp)[0], {k: v for k, v in meta.items() if k != "length"})
+        length = meta.get("length")
+        exact = st.lists(item, min_size=length or 0, max_size=length or 3)
+        return _mostly(exact, st.lists(item, max_size=4), ANY)
+    if meta.get("choices"):
+        return _mostly(st.sampled_from(meta["choices"]), ANY)
+    if dataclasses.is_dataclass(tp):
+        return _mostly(_table(tp), ANY)
+    if tp in (int, float):
+        return _number(tp, meta)
+    return _mostly({bool: st.booleans(), str: st.text(max_size=6)}[tp], ANY)
+
+
+def _table(cls):
+    """Tables for the block ``cls``: its required keys (almost always), some optional ones, rarely a bogus one."""
+    hints = typing.get_type_hints(cls)
+    fields = [f for f in dataclasses.fields(cls) if f.name != "source"]
+    values = {f.name: _values(hints[f.name], f.metadata) for f in fields}
+    required = [f.name for f in fields if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    optional = sorted(set(values) - set(required))
+    keys = st.tuples(st.lists(st.sampled_from(optional), unique=True) if optional else st.just([]),
+                     _mostly(st.just(required), st.just(required[1:])),
+                     _mostly(st.just(False), st.just(True)))
+    return keys.flatmap(lambda k: st.fixed_dictionaries({**{name: values[name] for name in k[0] + k[1]},
+                                                         **({"bogus": ANY} if k[2] else {})}))
+
+
+@settings(max_examples=400, deadline=None)
+@given(_table(Scene))
 def test_parser_raises_only_config_errors(table):
     try:
-        parse_section(Scene, table, "<fuzz>")
+        scene = parse_section(Scene, table, "<fuzz>")
     except ConfigError as err:
-        assert "\n" not in str(err)
+        assert "\n" not in str(err) and str(err).startswith("<fuzz>")
+        return
+    assert len(scene.hash) == 16  # a parsed scene can always be hashed and written as JSON
 
 
 def test_cli_bad_scene_is_one_line_and_exit_2(tmp_path, run_module):

@@ -13,7 +13,6 @@ copy bandwidth.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -26,6 +25,7 @@ import numpy as np
 from . import __version__
 from .cli import run
 from .errors import ConfigError
+from .output import prepare_output_file, write_json
 
 PAPER_CELLS = (104, 104, 256)
 CPU_CELLS = (32, 32, 64)
@@ -48,8 +48,9 @@ def _parse(argv):
         if len(cells) != 3 or min(cells) < 2:
             raise ConfigError(f"--cells {args.cells}: expected three integers >= 2, e.g. 104,104,256")
         args.cells = cells
-    if args.json and args.json.exists() and not args.overwrite:
-        raise ConfigError(f"--json {args.json}: the file exists (pass --overwrite to replace it)")
+    if args.repeat < 0:
+        raise ConfigError(f"--repeat {args.repeat}: expected a number of repetitions >= 1 (0: the default)")
+    prepare_output_file(args.json, "--json", args.overwrite)
     return args
 
 
@@ -287,8 +288,7 @@ def main(argv=None) -> int:
         frac = "" if row["fraction_of_copy"] is None else f"{row['fraction_of_copy']:.0%}"
         print(f"{row['name']:<16} {row['ms']:>10.4f} {mb:>10} {gbs:>9} {frac:>8}  {row['note']}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
+        write_json(args.json, report)
     return 0
 
 

@@ -12,6 +12,7 @@ directory first and moved into place only when the whole build has succeeded.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import tempfile
 import time
@@ -21,8 +22,8 @@ import numpy as np
 
 from .cli import run
 from .config import as_dict
-from .errors import ConfigError
-from .output import write_json
+from .errors import ConfigError, OutputError
+from .output import error_reason, make_directory, output_error, write_json
 from .scene import load_scene
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml"
@@ -109,36 +110,53 @@ def report(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _check_space(model, directory: Path, out: Path) -> None:
+    """Refuse to start writing when the disk cannot hold the outputs: VTK's writer aborts the whole
+    process on a full disk instead of raising. The raw bytes of the model's arrays bound what all
+    files take (the HDF5 is compressed, the VTK files hold a part of them), plus the pictures."""
+    need = sum(np.asarray(getattr(model, f.name)).nbytes for f in dataclasses.fields(model) if f.name != "metadata")
+    need += 1 << 20
+    free = shutil.disk_usage(directory).free
+    if free < need:
+        raise OutputError(f"{out}: cannot write (about {need / 1e6:.1f} MB needed, {free / 1e6:.1f} MB free); "
+                          "the disk is full: free space, then run again")
+
+
 def main(argv=None) -> int:
     args = _parse(argv)
     scene = load_scene(args.config)
     scene.require("valve", command="zfwarp.build_valve")
     out = args.out or Path("runs") / f"valve-{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, args.overwrite)
+    make_directory(out.parent, f"--out {out}")
+    try:  # before the build, so that an unwritable --out is found at once
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot create the directory ({error_reason(err)})") from None
 
-    from .valve.build import build_valve
-    built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
-    built.summary.update({"scene": scene.name, "scene_file": str(args.config), "scene_hash": scene.hash,
-                          "pressure_mmhg": scene.valve.pressure_mmhg, "valve": as_dict(scene.valve),
-                          "tube": as_dict(scene.tube) if scene.tube else None})
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
-        built.summary["stage_times_s"].update(write_outputs(built, staging, not args.no_pictures))
-        built.summary["total_time_s"] = round(sum(built.summary["stage_times_s"].values()), 3)
-        write_json(staging / "model_summary.json", built.summary)
-        _check_out(out, args.overwrite)
-        if out.exists():
-            shutil.rmtree(out)
-        staging.rename(out)
+        from .valve.build import build_valve
+        built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
+        built.summary.update({"scene": scene.name, "scene_file": str(args.config), "scene_hash": scene.hash,
+                              "pressure_mmhg": scene.valve.pressure_mmhg, "valve": as_dict(scene.valve),
+                              "tube": as_dict(scene.tube) if scene.tube else None})
+        _check_space(built.model, staging, out)
+        try:
+            built.summary["stage_times_s"].update(write_outputs(built, staging, not args.no_pictures))
+            built.summary["total_time_s"] = round(sum(built.summary["stage_times_s"].values()), 3)
+            write_json(staging / "model_summary.json", built.summary)
+            _check_out(out, args.overwrite)
+            if out.exists():
+                shutil.rmtree(out)
+            staging.rename(out)
+        except OSError as err:
+            raise output_error(out / Path(err.filename).name if err.filename else out, err) from None
     finally:
         if staging.exists():
-            shutil.rmtree(staging)
+            shutil.rmtree(staging, ignore_errors=True)
     print(report(built.summary))
     print(f"wrote {out}/")
     return 0
-
 
 if __name__ == "__main__":
     run(main, "python -m zfwarp.build_valve")

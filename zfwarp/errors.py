@@ -23,3 +23,20 @@ class InstabilityError(ZfwarpError):
     """A run went unstable: names the step, time, quantity and a suggested time step."""
 
     exit_code = 3
+
+
+class OutputError(ZfwarpError):
+    """Results could not be written (disk full, no permission): names the file and the reason.
+
+    The file it was writing is left as it was before (writes go through a temporary file)."""
+
+    exit_code = 4
+
+
+class Interrupted(ZfwarpError):
+    """A run stopped on SIGINT or SIGTERM after saving its state; exit code 128 + the signal number
+    (130 for SIGINT, 143 for SIGTERM), as a shell reports a process killed by that signal."""
+
+    def __init__(self, message: str, exit_code: int):
+        super().__init__(message)
+        self.exit_code = exit_code

@@ -35,26 +35,39 @@ class IBConfig:
 
 
 def load_body(path: str | Path) -> LagrangianBody:
-    """Read a structure model file; a missing or malformed file is a one-line ConfigError."""
+    """Read a structure model file; a missing or malformed file is a one-line ConfigError naming the
+    array that is wrong and what was expected."""
     from .valve.model import load_h5
 
     path = Path(path)
+    where = f"[ib] model_file = {str(path)!r}"
     if not path.is_file():
-        raise ConfigError(f"[ib] model_file = {str(path)!r}: no such file (python -m zfwarp.build_valve writes one)")
+        raise ConfigError(f"{where}: no such file (python -m zfwarp.build_valve writes one)")
     try:
         body = LagrangianBody.from_model(load_h5(path))
     except (OSError, KeyError, TypeError, ValueError) as err:
-        raise ConfigError(f"[ib] model_file = {str(path)!r}: not a zfwarp structure model ({err})") from None
-    n = len(body.points_cm)
-    checks = [(body.points_cm.ndim == 2 and body.points_cm.shape[1] == 3, "points_cm of shape (n, 3)"),
-              (body.link_ends.ndim == 2 and body.link_ends.shape[1] == 2, "link_ends of shape (m, 2)"),
-              (body.link_ends.size == 0 or (body.link_ends.min() >= 0 and body.link_ends.max() < n),
-               "link ends that index the points"),
-              (body.target_point.size == 0 or (body.target_point.min() >= 0 and body.target_point.max() < n),
-               "targets that index the points")]
-    for ok, expected in checks:
-        if not ok:
-            raise ConfigError(f"[ib] model_file = {str(path)!r}: expected {expected}")
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise ConfigError(f"{where}: not a zfwarp structure model ({reason})") from None
+    # n points, m links, t targets: each count is set by the first array of its kind
+    shapes = {"points_cm": ("n", 3), "link_ends": ("m", 2), "link_law": ("m",), "link_rest_length_cm": ("m",),
+              "link_kappa_dyn": ("m",), "link_eta": ("m",), "target_point": ("t",),
+              "target_stiffness_dyn_cm": ("t",), "target_position_cm": ("t", 3)}
+    sizes = {}
+    for name, shape in shapes.items():
+        a = getattr(body, name)
+        if a.dtype.kind not in "biuf" or a.ndim != len(shape) or a.shape[1:] != shape[1:]:
+            dims = ", ".join(map(str, shape)) + ("," if len(shape) == 1 else "")
+            raise ConfigError(f"{where}: {name} of shape {a.shape} and dtype {a.dtype}: expected numbers of "
+                              f"shape ({dims})")
+        if a.shape[0] != sizes.setdefault(shape[0], a.shape[0]):
+            raise ConfigError(f"{where}: {name} has {a.shape[0]} rows: expected {shape[0]} = {sizes[shape[0]]}, "
+                              f"as in the other arrays of shape ({shape[0]}, ...)")
+    for name in ("link_ends", "target_point"):
+        a = getattr(body, name)
+        if a.size and (a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= sizes["n"]):
+            raise ConfigError(f"{where}: {name}: expected integer indices of the {sizes['n']} points")
+    if not np.isfinite(body.points_cm).all():
+        raise ConfigError(f"{where}: points_cm: expected finite positions")
     return body
 
 

@@ -9,7 +9,6 @@ Exit code 0 when every row passed, 1 when one failed, 2 for bad arguments.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -18,6 +17,7 @@ from pathlib import Path
 from . import __version__
 from .cli import run
 from .errors import ConfigError
+from .output import prepare_output_file, write_json
 
 
 def _parse(argv):
@@ -44,6 +44,7 @@ def format_table(rows) -> str:
 
 def main(argv=None) -> int:
     args = _parse(argv)
+    prepare_output_file(args.json, "--json", args.overwrite)
     from .device import device_description, resolve_device
     from .verification import problems
 
@@ -57,8 +58,6 @@ def main(argv=None) -> int:
     for p in precisions:
         if p not in ("float32", "float64"):
             raise ConfigError(f"--precision {p}: expected float32 or float64")
-    if args.json and args.json.exists() and not args.overwrite:
-        raise ConfigError(f"--json {args.json}: the file exists (pass --overwrite to replace it)")
     rows = []
     started = time.perf_counter()
     for name in names:
@@ -76,8 +75,7 @@ def main(argv=None) -> int:
     if args.json:
         report = {"zfwarp": __version__, "device": device_description(device), "host": platform.node(),
                   "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "rows": [r.as_json() for r in rows]}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
+        write_json(args.json, report)
     return 1 if failed else 0
 
 

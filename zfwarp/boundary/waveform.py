@@ -133,6 +133,8 @@ def _read_lines(path: Path) -> list[str]:
         raise ConfigError(f"{path}: is a directory, expected a waveform file (.csv or coefficients)") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file, expected a waveform file (.csv or coefficients)") from None
+    except OSError as err:  # no permission, an I/O error
+        raise ConfigError(f"{path}: cannot read the waveform file ({err.strerror or err})") from None
 
 
 def read_trace_csv(path) -> tuple[np.ndarray, np.ndarray]:
@@ -215,10 +217,9 @@ def read_coefficient_file(path):
     if period <= 0.0:
         raise ConfigError(f"{path}:{lines[1][0]}: {lines[1][1]!r}: expected the period L in s (a number > 0)")
     (a0,) = numbers(2, 1, "a0 in mmHg (one number)")
-    a = np.empty(n_terms)
-    b = np.empty(n_terms)
-    for j in range(n_terms):
-        a[j], b[j] = numbers(3 + j, 2, f"'a_{j + 1} b_{j + 1}' (two numbers; N = {n_terms} pairs)")
+    # pair by pair, so that a wrong (huge) N ends at the file's end rather than in allocating N pairs
+    pairs = [numbers(3 + j, 2, f"'a_{j + 1} b_{j + 1}' (two numbers; N = {n_terms} pairs)") for j in range(n_terms)]
+    a, b = np.array(pairs, dtype=float).T
     if len(lines) > 3 + n_terms:
         number, text = lines[3 + n_terms]
         raise ConfigError(f"{path}:{number}: {text!r}: expected the end of the file after N = {n_terms} pairs")
@@ -344,6 +345,10 @@ def load_waveform(path, *, cycle_s: float = DEFAULT_CYCLE_S, source_period_s: fl
     ``n_terms`` if longer). ``file_format``: 'csv', 'coefficients' or 'auto' (by the suffix: .csv is a
     trace, anything else a coefficient file). Both are time-scaled to ``cycle_s``."""
     path = Path(path)
+    most = (FourierWaveform.table_points - 2) // 2
+    if n_terms > most:
+        raise ConfigError(f"{path}: {n_terms} Fourier terms: expected at most {most} (the evaluation table of "
+                          f"{FourierWaveform.table_points} points resolves 2 N + 2)")
     kind = file_format
     if kind == "auto":
         kind = "csv" if path.suffix.lower() == ".csv" else "coefficients"
