@@ -282,4 +282,13 @@ def divergence(
     div[i, j, k] = inv_h * net_outflow(u, v, w, i, j, k)
 
 
-declare_real_overloads(momentum_predict, pressure_rhs, project, divergence)
+@wp.kernel
+def z_plane_flux(w: wp.array3d(dtype=Any), k: int, mask: wp.array2d(dtype=wp.int32), area: wp.float64, slot: int,
+                 out: wp.array(dtype=wp.float64)):
+    """out[slot] += the volume flux through the z-faces of plane k where ``mask`` is set (float64)."""
+    i, j = wp.tid()
+    if mask[i, j] != 0:
+        wp.atomic_add(out, slot, wp.float64(w[i, j, k]) * area)
+
+
+declare_real_overloads(momentum_predict, pressure_rhs, project, divergence, z_plane_flux)

@@ -2,13 +2,18 @@
 
 import json
 
+from pathlib import Path
+
 import h5py
 import numpy as np
 
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
-def test_simulate_default_scene_writes_results_and_refuses_to_overwrite(tmp_path, run_module):
+
+def test_simulate_duct_scene_writes_results_and_refuses_to_overwrite(tmp_path, run_module):
     out = tmp_path / "run"
-    result = run_module("zfwarp.simulate", "--device", "cpu", "--out", str(out), "--steps", "200", "--no-progress")
+    result = run_module("zfwarp.simulate", "--config", str(CONFIGS / "duct.toml"), "--device", "cpu", "--out", str(out),
+                        "--steps", "200", "--no-progress")
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["steps"] == 200 and summary["scene"] == "duct"
@@ -69,7 +74,7 @@ def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_pat
         step = int(f.attrs["step"])
         assert np.isfinite(f["w_cm_s"][:]).all() and np.abs(f["w_cm_s"][:]).max() <= 0.004
     with h5py.File(out / "timeseries.h5") as f:
-        assert np.all(f["max_w_cm_s"][:] <= 0.004) and np.isfinite(f["q_outlet_ml_s"][:]).all()
+        assert np.all(f["max_speed_cm_s"][:] <= 0.004) and np.isfinite(f["q_outlet_ml_s"][:]).all()
     assert f"step {step + 5}," in last
 
 

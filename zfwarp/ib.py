@@ -28,8 +28,9 @@ LAW_EXPONENTIAL, LAW_LINEAR = 0, 1
 class IBConfig:
     """Scene block ``[ib]``: a Lagrangian structure immersed in the fluid."""
 
-    model_file: str = option(doc="structure model (HDF5), as python -m zfwarp.build_valve writes it; "
-                                 "relative paths from the working directory")
+    model_file: str | None = option(None, doc="structure model (HDF5), as python -m zfwarp.build_valve writes "
+                                    "it, relative paths from the working directory; without it, simulate "
+                                    "builds the structure from the [valve] and [tube] blocks")
     delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
 
@@ -213,3 +214,10 @@ class IBIntegrator:
 
     def positions_numpy(self) -> np.ndarray:
         return self.structure.positions.numpy().astype(np.float64)
+
+    def point_velocity_numpy(self) -> np.ndarray:
+        """The velocity (cm/s) the points moved with in the last step."""
+        u_new = self._u_new.numpy().astype(np.float64)
+        if self.scheme == "midpoint":
+            return 0.5 * (self._u_old.numpy().astype(np.float64) + u_new)
+        return u_new

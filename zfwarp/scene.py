@@ -11,10 +11,12 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from .boundary.config import InletConfig, OutletConfig
 from .config import ConfigError, config_hash, option, parse_section, read_toml
 from .fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
 from .grid import GridConfig
 from .ib import IBConfig
+from .output.config import OutputConfig
 from .stability import StabilityConfig
 from .valve.config import TubeConfig, ValveConfig
 
@@ -32,6 +34,11 @@ class Scene:
                                                    doc="[pressure_solver] Jacobi-preconditioned CG")
     boundary: BoundaryConfig = option(default_factory=BoundaryConfig, doc="[boundary] inlet and outlet lumens")
     damping: DampingConfig = option(default_factory=DampingConfig, doc="[damping] feedback damping regions")
+    inlet: InletConfig | None = option(None, doc="[inlet] ventricular pressure waveform at the inlet lumen "
+                                       "(replaces [boundary.inlet] pressure_mmhg)")
+    outlet: OutletConfig | None = option(None, doc="[outlet] RCR (Windkessel) outlet pressure "
+                                         "(replaces [boundary.outlet] pressure_mmhg)")
+    output: OutputConfig = option(default_factory=OutputConfig, doc="[output] time series, snapshots, pictures")
     stability: StabilityConfig = option(default_factory=StabilityConfig, doc="[stability] when a run is stopped")
     ib: IBConfig | None = option(None, doc="[ib] an immersed structure model")
     valve: ValveConfig | None = option(None, doc="[valve] design-based elasticity of the valve (zfwarp.valve)")

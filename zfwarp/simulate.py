@@ -1,18 +1,20 @@
 """``python -m zfwarp.simulate``: run a scene and report what it computed.
 
-    python -m zfwarp.simulate [--config FILE] [--device cpu|cuda] [--out DIR] [--steps N] [--overwrite]
+    python -m zfwarp.simulate [--config FILE] [--device cpu|cuda] [--out DIR] [--cycles C] [--steps N]
+                              [--overwrite] [--no-progress] [--no-pictures]
 
-The default scene is configs/duct.toml: pressure-driven flow in a square duct, run from rest to
-steady state and compared with the exact series solution. A scene with an [ib] block immerses a
-structure model (python -m zfwarp.build_valve writes one) and advances it with the coupled step.
-Writes DIR/summary.json and DIR/timeseries.h5 (t, inlet and outlet flux, CG iterations, max |w|);
-a run that goes unstable stops with exit code 3 and DIR/last_good_state.h5.
+The default scene is configs/zebrafish_small.toml: the zebrafish valve at the smallest size that still
+opens and closes, one cardiac cycle on a laptop CPU. A scene with an [ib] block immerses a structure
+(read from its model_file, or built from [valve] and [tube]); [inlet] drives the inlet lumen with a
+ventricular pressure waveform and [outlet] closes the outlet with an RCR model. Writes into DIR:
+summary.json, timeseries.h5, model.h5 (a built structure), structure.h5 (leaflet positions at
+intervals), fields.h5 (fluid and points, seldom), vtk/ (ParaView series) and PNG pictures. A run that
+goes unstable stops with exit code 3 and DIR/last_good_state.h5.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -24,38 +26,59 @@ from .cli import run
 from .config import as_dict
 from .errors import ConfigError, InstabilityError, SolverError
 from .scene import Scene, load_scene
-from .units import ML_PER_UL, mmhg_to_dyn_cm2
+from .units import ML_PER_UL, dyn_cm2_to_mmhg, mmhg_to_dyn_cm2
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "duct.toml"
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
+COLUMNS = ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
+           "max_speed_cm_s", "leaflet_kinetic_energy_erg")
 
 
 def _parse(argv):
     parser = argparse.ArgumentParser(prog="python -m zfwarp.simulate", description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="scene file (default configs/duct.toml)")
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
+                        help="scene file (default configs/zebrafish_small.toml)")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
     parser.add_argument("--out", type=Path, help="output directory (default: a new runs/<scene>-<date>-<time>)")
+    parser.add_argument("--cycles", type=float, help="run this many cardiac cycles instead of the scene's [time]")
     parser.add_argument("--steps", type=int, help="run this many steps instead of the scene's end time")
     parser.add_argument("--overwrite", action="store_true", help="replace the results in an existing --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-pictures", action="store_true", help="no PNG pictures at the end")
     args = parser.parse_args(argv)
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps {args.steps}: expected a positive number of steps")
+    if args.cycles is not None and not args.cycles > 0:
+        raise ConfigError(f"--cycles {args.cycles}: expected a positive number of cycles")
     return args
 
 
-def _state_arrays(solver, integrator=None) -> dict:
-    """Host copies of the state, kept as the last good state between checks."""
-    u, v, w = solver.velocity_numpy()
-    state = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": solver.pressure_numpy()}
-    if integrator is not None:
-        state["points_cm"] = integrator.positions_numpy()
-    return state
+def load_structure(scene: Scene):
+    """The scene's structure: (model, where it came from); (None, None) without an [ib] block.
+
+    From [ib] model_file when given (a zfwarp.valve model, checked by ib.load_body), else built
+    from [valve] and [tube] (python -m zfwarp.build_valve's construction, in memory).
+    """
+    if scene.ib is None:
+        return None, None
+    if scene.ib.model_file:
+        from .ib import load_body
+        from .valve.model import load_h5
+
+        load_body(scene.ib.model_file)  # one-line messages for a missing or malformed file
+        return load_h5(scene.ib.model_file), scene.ib.model_file
+    scene.require("valve", command="zfwarp.simulate (an [ib] block without model_file)")
+    from .valve.build import build_valve
+
+    started = time.perf_counter()
+    built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
+    return built.model, f"built from [valve] and [tube] in {time.perf_counter() - started:.1f} s"
 
 
 def duct_reference(scene: Scene, solver) -> float | None:
     """Exact steady flux (cm^3/s) when the scene is a rectangular duct open over both z faces."""
     b = scene.boundary
-    if b.inlet.shape != "full" or b.outlet.shape != "full" or scene.damping.outside_radius_cm > 0:
+    if (b.inlet.shape != "full" or b.outlet.shape != "full" or scene.damping.outside_radius_cm > 0
+            or scene.inlet is not None or scene.outlet is not None or scene.ib is not None):
         return None
     from .verification.exact import duct_flow_rate
 
@@ -66,6 +89,103 @@ def duct_reference(scene: Scene, solver) -> float | None:
     return duct_flow_rate(a, c, G, scene.fluid.viscosity_poise)
 
 
+def _every(interval_s: float, default_s: float | None, dt_s: float, fallback: int) -> int:
+    """Steps between two events ``interval_s`` apart (``default_s`` when 0; ``fallback`` without either)."""
+    seconds = interval_s or default_s
+    return fallback if not seconds else max(1, int(round(seconds / dt_s)))
+
+
+class Recorder:
+    """Everything written while the run goes: time-series rows, leaflet positions, field snapshots."""
+
+    def __init__(self, sim, out: Path, steps: int):
+        from .output.snapshots import SnapshotRecorder
+
+        scene, dt, cycle = sim.scene, sim.dt_s, sim.cycle_s
+        self.sim = sim
+        out_cfg = scene.output
+        self.sample_every = out_cfg.sample_every_steps or _every(0.0, cycle and cycle / 2000, dt, max(1, steps // 200))
+        self.series = {name: [] for name in COLUMNS}
+        self.max_speed_cm_s = 0.0
+        self.structure = self.leaflets = None
+        model = sim.model
+        attrs = {"scene": scene.name, "scene_hash": scene.hash}
+        if sim.integrator is not None and hasattr(model, "point_kind"):
+            from .simulation import leaflet_tissue_volume_cm3
+            from .valve.model import KIND_LEAFLET
+
+            self.leaflets = np.flatnonzero(model.point_kind == KIND_LEAFLET)
+            thickness_cm = scene.valve.thickness_um * 1e-4 if scene.valve is not None else 0.0
+            volume = leaflet_tissue_volume_cm3(model, thickness_cm) if thickness_cm > 0 else 0.0
+            self.point_mass_g = scene.fluid.density_g_cm3 * volume / max(1, len(self.leaflets))
+            self.structure_every = _every(out_cfg.structure_every_s, cycle and cycle / 64, dt, max(1, steps // 16))
+            self.structure = SnapshotRecorder(out / "structure.h5", {"positions_cm": (len(self.leaflets), 3)}, "f8",
+                                              {"point_index": self.leaflets}, attrs)
+        self.fields_every = _every(out_cfg.fields_every_s, cycle and cycle / 16, dt, max(1, steps // 16))
+        self.fields_from_step = int(round(out_cfg.fields_from_s / dt))
+        grid = sim.fluid.grid
+        shapes = {"u_cm_s": grid.face_shape(0), "v_cm_s": grid.face_shape(1), "w_cm_s": grid.face_shape(2),
+                  "p_dyn_cm2": grid.shape}
+        if sim.integrator is not None:
+            shapes["points_cm"] = (sim.structure.n_points, 3)
+        self.fields = SnapshotRecorder(out / "fields.h5", shapes, "f4", None,
+                                       {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm, "cells": grid.shape})
+
+    def after_step(self, n: int, record, speed: float | None) -> bool:
+        """Record what is due at step n; True when a time-series row was written."""
+        sim = self.sim
+        if speed is not None:
+            self.max_speed_cm_s = speed
+        if self.structure is not None and n % self.structure_every == 0:
+            self.structure.add(sim.time_s, positions_cm=sim.positions_numpy()[self.leaflets])
+        if n % self.fields_every == 0 and n >= self.fields_from_step:
+            self.fields.add(sim.time_s, **sim.state_arrays())
+        if n % self.sample_every:
+            return False
+        kinetic = 0.0
+        if self.leaflets is not None:
+            u = sim.point_velocities_numpy()[self.leaflets]
+            kinetic = 0.5 * self.point_mass_g * float(np.sum(u * u))
+        row = (sim.time_s, dyn_cm2_to_mmhg(record.p_v_dyn_cm2), dyn_cm2_to_mmhg(record.p_ao_dyn_cm2),
+               record.q_inlet_ml_s, record.q_valve_ml_s, record.q_outlet_ml_s, record.cg_iterations,
+               self.max_speed_cm_s, kinetic)
+        for name, value in zip(COLUMNS, row):
+            self.series[name].append(value)
+        return True
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: np.asarray(values, dtype=np.float64) for name, values in self.series.items()}
+
+    def close(self) -> None:
+        for recorder in (self.structure, self.fields):
+            if recorder is not None:
+                recorder.close()
+
+
+def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
+    from .device import device_description
+
+    grid = sim.fluid.grid
+    lines = [f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {grid.shape} cells, "
+             f"h = {grid.h_cm * 1e4:g} um, dt = {sim.dt_s:g} s, {steps} steps, {scene.precision}, "
+             f"{device_description(device)}"]
+    if sim.integrator is not None:
+        lines.append(f"structure: {sim.structure.n_points} points, {sim.structure.link_ends.shape[0]} links, "
+                     f"{sim.structure.target_point.shape[0]} targets ({model_source}); delta {scene.ib.delta}, "
+                     f"{scene.ib.scheme} rule")
+    if sim.waveform is not None:
+        stats = sim.waveform.stats_mmhg()
+        lines.append(f"inlet: P_V from {sim.waveform.source} ({sim.waveform.n_terms} Fourier terms), cycle "
+                     f"{sim.cycle_s:g} s, min / max / mean {stats['min']:.3f} / {stats['max']:.3f} / "
+                     f"{stats['mean']:.3f} mmHg")
+    if scene.outlet is not None:
+        p = sim.outlet.params
+        how = "derived from the data (fsi.md 5)" if scene.outlet.parameters == "derived" else "given"
+        lines.append(f"outlet: RCR {how}: R_p = {p.r_p_dyn_s_cm5:.5g} dyn s/cm^5, C = {p.c_cm5_dyn:.5g} cm^5/dyn, "
+                     f"R_d = {p.r_d_dyn_s_cm5:.5g} dyn s/cm^5 (paper prints R_p = 1.3e4; see docs/boundary.md)")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     args = _parse(argv)
     scene = load_scene(args.config)
@@ -73,65 +193,54 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from .device import device_description, resolve_device
-    from .fluid.solver import FluidSolver
     from .output import prepare_output_dir, write_json, write_state, write_timeseries
+    from .simulation import Simulation
     from .stability import StabilityMonitor
 
     device = resolve_device(args.device)
-    solver = FluidSolver.from_scene(scene, device)
-    integrator = None
-    if scene.ib is not None:  # a structure in the fluid: the coupled step advances both
-        from .ib import IBCoupling, IBIntegrator, IBStructure, load_body
-
-        structure = IBStructure(load_body(scene.ib.model_file), scene.precision, device)
-        integrator = IBIntegrator(solver, structure, IBCoupling(solver.grid, scene.ib.delta, device),
-                                  scene.ib.scheme)
-    stepper = integrator or solver
-    dt = scene.time.dt_s
-    if dt > solver.max_stable_dt():
+    model, model_source = load_structure(scene)
+    sim = Simulation(scene, device, model)
+    dt = sim.dt_s
+    if dt > sim.fluid.max_stable_dt():
         raise ConfigError(f"{scene.source} [time] dt_s = {dt:g}: above the explicit viscous limit "
-                          f"h^2 / (6 nu) = {solver.max_stable_dt():.3g} s")
+                          f"h^2 / (6 nu) = {sim.fluid.max_stable_dt():.3g} s")
+    steps = args.steps or sim.steps_for(sim.end_time_s(args.cycles))
     out = prepare_output_dir(args.out, scene.name, args.overwrite)  # once the inputs are known to be good
-    steps = args.steps or int(math.ceil(scene.time.end_time_s / dt - 1e-9))
-    p_in = mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg)
-    p_out = mmhg_to_dyn_cm2(scene.boundary.outlet.pressure_mmhg)
-    nz = solver.grid.shape[2]
-    every = max(1, steps // 200)
-    series = {"t_s": [], "q_inlet_ml_s": [], "q_outlet_ml_s": [], "cg_iterations": [], "max_w_cm_s": []}
+    if model is not None and not (scene.ib.model_file):
+        from .valve.model import save_h5
 
+        save_h5(model, out / "model.h5")
+    if sim.waveform is not None:
+        sim.waveform.write(out / "inlet_waveform_coefficients.txt")
+    recorder = Recorder(sim, out, steps)
     monitor = StabilityMonitor.from_config(scene.stability)
-    last_good = {"step": 0, "time_s": 0.0, "fields": _state_arrays(solver, integrator)}
-    start_points = last_good["fields"].get("points_cm")
+    last_good = {"step": 0, "time_s": 0.0, "fields": sim.state_arrays()}
+    start_points = sim.positions_numpy()
+    print(_header(scene, sim, steps, device, model_source), flush=True)
 
-    print(f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {solver.grid.shape} cells, "
-          f"h = {solver.grid.h_cm * 1e4:g} um, dt = {dt:g} s, {steps} steps, {scene.precision}, "
-          f"{device_description(device)}")
     started = time.perf_counter()
     bar = tqdm(total=steps, unit="step", disable=args.no_progress, dynamic_ncols=True)
     try:
         for n in range(1, steps + 1):
             try:
-                iterations = stepper.step(dt, p_in, p_out)
+                record = sim.step()
             except SolverError as err:
-                raise InstabilityError(f"unstable at step {n}, t = {solver.state.time_s:.6g} s: {err}") from None
-            sample = n % every == 0 or n == steps
-            if sample or monitor.due(n):
-                monitor.check(n, solver.state.time_s, dt, solver.state.velocity,
-                              None if integrator is None else integrator.positions)
-                last_good = {"step": n, "time_s": solver.state.time_s, "fields": _state_arrays(solver, integrator)}
-            if sample:
-                w = solver.state.velocity[2].numpy()
-                q_out = float(w[:, :, nz].sum()) * solver.grid.h_cm ** 2
-                series["t_s"].append(solver.state.time_s)
-                series["q_inlet_ml_s"].append(float(w[:, :, 0].sum()) * solver.grid.h_cm ** 2)
-                series["q_outlet_ml_s"].append(q_out)
-                series["cg_iterations"].append(iterations)
-                series["max_w_cm_s"].append(float(np.abs(w).max()))
-                bar.set_postfix_str(f"t={solver.state.time_s * 1e3:.3f} ms Q={q_out / ML_PER_UL:.4g} ul/s")
+                raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
+            speed = None
+            if n % recorder.sample_every == 0 or monitor.due(n) or n == steps:
+                speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
+                                      None if sim.integrator is None else sim.integrator.positions)
+                last_good = {"step": n, "time_s": sim.time_s, "fields": sim.state_arrays()}
+            if recorder.after_step(n, record, speed):
+                bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
+                                    f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
+                                    f"Q={record.q_valve_ml_s / ML_PER_UL:.3g} ul/s")
             bar.update(1)
     except InstabilityError:
         bar.close()
+        recorder.close()
         # what was computed up to the last good check is kept, and nothing after it
+        series = {k: v[:_rows_up_to(recorder.series["t_s"], last_good["time_s"])] for k, v in recorder.series.items()}
         write_timeseries(out / "timeseries.h5", series, {"scene": scene.name, "stopped": "unstable"})
         write_state(out / "last_good_state.h5", last_good["fields"],
                     {"step": last_good["step"], "time_s": last_good["time_s"], "scene_hash": scene.hash})
@@ -139,35 +248,101 @@ def main(argv=None) -> int:
               f"series up to it to {out}/timeseries.h5", file=sys.stderr)
         raise
     bar.close()
+    recorder.close()
     wall = time.perf_counter() - started
 
-    iterations = solver.poisson.iterations
+    iterations = sim.fluid.poisson.iterations
     summary = {
-        "scene": scene.name, "scene_hash": scene.hash, "zfwarp": __version__, "device": device_description(device),
-        "precision": scene.precision, "cells": list(solver.grid.shape), "h_cm": solver.grid.h_cm, "dt_s": dt,
-        "steps": steps, "time_s": solver.state.time_s, "wall_time_s": wall, "ms_per_step": 1e3 * wall / steps,
-        "cg_iterations_mean": float(np.mean(iterations)), "cg_iterations_max": int(np.max(iterations)),
-        "q_outlet_ul_s": series["q_outlet_ml_s"][-1] / ML_PER_UL,
+        "scene": scene.name, "scene_hash": scene.hash, "scene_file": str(scene.source), "zfwarp": __version__,
+        "device": device_description(device), "precision": scene.precision, "cells": list(sim.fluid.grid.shape),
+        "h_cm": sim.fluid.grid.h_cm, "dt_s": dt, "steps": steps, "time_s": sim.time_s, "wall_time_s": wall,
+        "ms_per_step": 1e3 * wall / steps, "cg_iterations_mean": float(np.mean(iterations)),
+        "cg_iterations_max": int(np.max(iterations)), "q_outlet_ul_s": sim.last.q_outlet_ml_s / ML_PER_UL,
     }
-    if integrator is not None:
-        moved = np.linalg.norm(integrator.positions_numpy() - start_points, axis=1)
+    if sim.integrator is not None:
+        moved = np.linalg.norm(sim.positions_numpy() - start_points, axis=1)
         summary.update({"structure_points": int(moved.size), "delta": scene.ib.delta, "scheme": scene.ib.scheme,
-                        "max_point_displacement_um": float(moved.max() * 1e4)})
-    reference = None if integrator is not None else duct_reference(scene, solver)
+                        "max_point_displacement_um": float(moved.max() * 1e4),
+                        "model_file": scene.ib.model_file or str(out / "model.h5")})
+    reference = duct_reference(scene, sim.fluid)
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL
         summary["q_relative_error"] = summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] - 1.0
-    write_timeseries(out / "timeseries.h5", series, {"scene": scene.name, "scene_config": as_dict(scene)})
+    attrs = {"scene": scene.name, "scene_config": as_dict(scene), "density_g_cm3": scene.fluid.density_g_cm3,
+             "viscosity_poise": scene.fluid.viscosity_poise}
+    if sim.cycle_s is not None:
+        attrs["cycle_s"] = sim.cycle_s
+    if sim.annulus_radius_cm is not None:
+        attrs["tube_radius_cm"] = sim.annulus_radius_cm
+    series = recorder.arrays()
+    write_timeseries(out / "timeseries.h5", series, attrs)
+    comparison = _valve_summary(sim, series, out, summary)
     write_json(out / "summary.json", summary)
 
-    print(f"outlet flow Q = {summary['q_outlet_ul_s']:.6g} ul/s at t = {solver.state.time_s * 1e3:.4g} ms")
+    print(f"outlet flow Q = {summary['q_outlet_ul_s']:.6g} ul/s at t = {sim.time_s * 1e3:.4g} ms")
     if reference is not None:
         print(f"exact steady duct flow {summary['q_exact_steady_ul_s']:.6g} ul/s: relative difference "
               f"{summary['q_relative_error']:+.2%} (second order in h; see docs/fluid.md)")
+    if comparison:
+        print(comparison)
     print(f"{steps} steps in {wall:.1f} s ({summary['ms_per_step']:.3g} ms/step), "
           f"CG iterations mean {summary['cg_iterations_mean']:.1f}, max {summary['cg_iterations_max']}")
-    print(f"wrote {out}/summary.json and {out}/timeseries.h5")
+    if scene.output.pictures and not args.no_pictures and sim.integrator is not None:
+        for line in _pictures(out):
+            print(line)
+    print(f"wrote {out}/")
     return 0
+
+
+def _rows_up_to(times: list, t_s: float) -> int:
+    return int(np.searchsorted(np.asarray(times), t_s, side="right"))
+
+
+def _valve_summary(sim, series: dict, out: Path, summary: dict) -> str:
+    """Add the paper's metrics (last complete cycle) and the leaflet mechanics to ``summary``;
+    returns the comparison with the paper, or "" when the run has no valve or no complete cycle."""
+    if sim.cycle_s is None or sim.model is None or not hasattr(sim.model, "point_kind"):
+        return ""
+    if sim.time_s < sim.cycle_s * (1 - 1e-9):
+        summary["metrics"] = f"none: the run ({sim.time_s:.4g} s) is shorter than one cycle ({sim.cycle_s:g} s)"
+        return ""
+    from .analysis import comparison_table, cycle_metrics, leaflet_mechanics, mechanics_means
+    from .output.snapshots import read_snapshots
+
+    scene = sim.scene
+    metrics = cycle_metrics(series, sim.cycle_s, sim.annulus_radius_cm, scene.fluid.density_g_cm3,
+                            scene.fluid.viscosity_poise)
+    summary.update(metrics)
+    saved = read_snapshots(out / "structure.h5", ("point_index", "positions_cm"))
+    positions = sim.positions_numpy()
+    for phase, instant in (("systole", "peak_systole_s"), ("diastole", "diastole_s")):
+        nearest = int(np.argmin(np.abs(saved["t_s"] - metrics[instant])))
+        positions[saved["point_index"]] = saved["positions_cm"][nearest]
+        means = mechanics_means(leaflet_mechanics(sim.model, positions, layer=0))
+        summary[f"mechanics_{phase}"] = {"t_s": float(saved["t_s"][nearest]), **means}
+        if phase == "diastole":  # the paper's table: diastole, layer 1
+            summary.update(means)
+    return comparison_table(summary)
+
+
+def _pictures(out: Path) -> list[str]:
+    """The VTK series and the PNGs, where pyvista and matplotlib are installed."""
+    import importlib.util
+
+    missing = [m for m in ("pyvista", "matplotlib") if importlib.util.find_spec(m) is None]
+    if missing:
+        return [f"no VTK series or pictures here ({', '.join(missing)} not installed): run python -m zfwarp.pictures "
+                f"{out} where they are"]
+    from .output.export import export_vtk
+    from .output.pictures import make_pictures
+
+    frames = export_vtk(out)
+    report = make_pictures(out)
+    lines = [f"wrote {frames} VTK snapshots to {out}/vtk/ and {len(report['written'])} pictures to {out}/pictures/"]
+    lines += [f"skipped {name}.png: {reason}" for name, reason in report["skipped"].items()]
+    if report["metrics_error"]:
+        lines.append(report["metrics_error"])
+    return lines
 
 
 if __name__ == "__main__":

@@ -22,12 +22,15 @@ def lumen_mask(grid: Grid, lumen: LumenConfig) -> np.ndarray:
     return x * x + y * y <= lumen.radius_cm ** 2
 
 
-def outside_cylinder(grid: Grid, axis: int, radius_cm: float, centre_cm) -> np.ndarray:
-    """Which a-faces lie outside the cylinder of ``radius_cm`` about the z axis through ``centre_cm``."""
-    x, y, _ = grid.face_coordinates(axis)
+def outside_cylinder(grid: Grid, axis: int, radius_cm, centre_cm) -> np.ndarray:
+    """Which a-faces lie outside the radius about the z axis through ``centre_cm``.
+
+    ``radius_cm`` is a number, or a function of z (cm) giving the radius at each height.
+    """
+    x, y, z = grid.face_coordinates(axis)
     r2 = (x[:, None] - centre_cm[0]) ** 2 + (y[None, :] - centre_cm[1]) ** 2
-    mask2d = r2 > radius_cm ** 2
-    return np.broadcast_to(mask2d[:, :, None], grid.face_shape(axis)).copy()
+    radius = radius_cm(z) if callable(radius_cm) else np.full(z.shape, float(radius_cm))
+    return r2[:, :, None] > (np.asarray(radius, dtype=float) ** 2)[None, None, :]
 
 
 @dataclass(frozen=True)
@@ -40,12 +43,15 @@ class FluidBoundary:
 
     @classmethod
     def from_config(cls, grid: Grid, boundary: BoundaryConfig, damping: DampingConfig,
-                    density_g_cm3: float, dt_s: float) -> "FluidBoundary":
+                    density_g_cm3: float, dt_s: float, tube_radius_cm=None) -> "FluidBoundary":
+        """``tube_radius_cm`` (z -> cm) is the tube's inner radius, for ``damping.follow_tube``."""
         kappa = None
-        if damping.outside_radius_cm > 0.0 and damping.coefficient > 0.0:
+        radius = damping.outside_radius_cm
+        if damping.follow_tube:
+            radius = lambda z: tube_radius_cm(z) + damping.outside_radius_cm  # noqa: E731
+        if (damping.follow_tube or radius > 0.0) and damping.coefficient > 0.0:
             value = damping.coefficient * density_g_cm3 / dt_s
-            kappa = tuple(value * outside_cylinder(grid, a, damping.outside_radius_cm, damping.centre_cm)
-                          for a in range(3))
+            kappa = tuple(value * outside_cylinder(grid, a, radius, damping.centre_cm) for a in range(3))
         return cls(lumen_mask(grid, boundary.inlet), lumen_mask(grid, boundary.outlet), kappa)
 
     @property

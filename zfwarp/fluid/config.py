@@ -20,8 +20,13 @@ class TimeConfig:
     """Scene block ``[time]``."""
 
     dt_s: float = option(doc="time step (s)", gt=0.0)
-    end_time_s: float = option(doc="simulated time (s)", gt=0.0)
+    end_time_s: float | None = option(None, doc="simulated time (s); or give cycles", gt=0.0)
+    cycles: float | None = option(None, doc="simulated time in cardiac cycles of the [inlet] waveform", gt=0.0)
     advection: bool = option(True, doc="keep the advective term (Adams-Bashforth 2); false gives Stokes flow")
+
+    def __post_init__(self):
+        if (self.end_time_s is None) == (self.cycles is None):
+            raise ValueError("give exactly one of end_time_s and cycles")
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,8 @@ class PressureSolverConfig:
     max_iterations: int = option(1000, doc="iteration cap of one solve", ge=1)
     check_every: int = option(0, doc="CG iterations between convergence checks; 0: 1 on the CPU, 10 on CUDA",
                               ge=0)
+    warm_start: str = option("extrapolate", doc="first guess of each solve: 'previous' (the last solution) or "
+                             "'extrapolate' (2 p^n - p^(n-1), linear in time)", choices=("previous", "extrapolate"))
 
 
 @dataclass(frozen=True)
@@ -66,9 +73,13 @@ class DampingConfig:
     """Scene block ``[damping]``: feedback force -kappa u, kappa = coefficient * rho / dt.
 
     Applied on every face outside a cylinder of radius ``outside_radius_cm`` about the z axis
-    through ``centre_cm`` (the outside of the test chamber); 0 switches it off.
+    through ``centre_cm`` (the outside of the test chamber); 0 switches it off. With
+    ``follow_tube``, the radius follows the [tube] block's wall instead (the inlet extender's
+    widening included), ``outside_radius_cm`` beyond the tube's inner radius at each height.
     """
 
-    outside_radius_cm: float = option(0.0, doc="damp outside this radius (cm); 0 for no damping", ge=0.0)
+    outside_radius_cm: float = option(0.0, doc="damp outside this radius (cm); 0 for no damping; with follow_tube: "
+                                      "the margin beyond the tube's inner radius", ge=0.0)
+    follow_tube: bool = option(False, doc="the damped region starts at the [tube] wall (+ outside_radius_cm)")
     centre_cm: tuple[float, ...] = option((0.0, 0.0), doc="axis position (x, y) (cm)", length=2)
     coefficient: float = option(0.25, doc="kappa in units of rho/dt", ge=0.0)

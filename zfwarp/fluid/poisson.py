@@ -37,7 +37,7 @@ class PressureSolver:
 
     def __init__(self, grid: Grid, lumen_lo: wp.array, lumen_hi: wp.array, real, device: str,
                  rtol: float = 1e-8, max_iterations: int = 1000, check_every: int = 0,
-                 singular: bool = False, cells_per_thread: int = 0):
+                 singular: bool = False, cells_per_thread: int = 0, extrapolate: bool = False):
         if real == wp.float32 and rtol < FLOAT32_RTOL_FLOOR:
             raise ConfigError(f"[pressure_solver] rtol = {rtol:g}: float32 CG cannot reach below "
                               f"{FLOAT32_RTOL_FLOOR:g}; raise rtol or use precision = 'float64'")
@@ -56,6 +56,10 @@ class PressureSolver:
         vector = lambda: wp.zeros(self.size, dtype=real, device=device)  # noqa: E731
         self.rhs = vector()
         self.solution = vector()
+        # Warm start by extrapolation: the pressure is smooth in time, so 2 p^n - p^(n-1) starts the
+        # solve closer than p^n does (fewer iterations for the same rtol; docs/performance.md).
+        self.previous = vector() if extrapolate else None
+        self._solves = 0
         self._r, self._p, self._ap = vector(), vector(), vector()
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
         self._codes = wp.zeros(self.size, dtype=wp.uint8, device=device)
@@ -107,6 +111,11 @@ class PressureSolver:
         """Solve in place; returns the number of CG iterations."""
         if self.singular:
             self._remove_mean(self.rhs)
+        if self.previous is not None:
+            if self._solves == 0:
+                wp.copy(self.previous, self.solution)
+            wp.launch(arrays.extrapolate, dim=self.size, device=self.device, inputs=[self.solution, self.previous])
+        self._solves += 1
         self._s.zero_()
         self._start.launch()
         iterations = 0

@@ -17,6 +17,7 @@ import warp as wp
 
 from .config import PressureSolverConfig
 from ..device import real_types
+from ..errors import ConfigError
 from ..grid import Grid
 from ..kernels import mac
 from .boundary import FluidBoundary
@@ -54,7 +55,8 @@ class FluidSolver:
         self.lumen_hi = wp.array(boundary.lumen_hi.astype(np.int32), dtype=wp.int32, device=device)
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
-                                      check_every=pressure_solver.check_every, singular=boundary.singular)
+                                      check_every=pressure_solver.check_every, singular=boundary.singular,
+                                      extrapolate=pressure_solver.warm_start == "extrapolate")
         zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
         self.state = FluidState(
             velocity=tuple(zeros(a) for a in range(3)),
@@ -72,12 +74,18 @@ class FluidSolver:
         self._record_launches()
 
     @classmethod
-    def from_scene(cls, scene, device: str, command: str = "zfwarp.simulate") -> "FluidSolver":
-        """Build the solver from a scene's [grid], [fluid], [time], [boundary], [damping] blocks."""
+    def from_scene(cls, scene, device: str, command: str = "zfwarp.simulate",
+                   tube_radius_cm=None) -> "FluidSolver":
+        """Build the solver from a scene's [grid], [fluid], [time], [boundary], [damping] blocks.
+
+        ``tube_radius_cm`` (z -> cm): the test chamber's inner radius, for damping that follows it.
+        """
         scene.require("grid", "fluid", "time", command=command)
+        if scene.damping.follow_tube and tube_radius_cm is None:
+            raise ConfigError(f"{scene.source} [damping] follow_tube = true: needs the [tube] and [valve] blocks")
         grid = Grid.from_config(scene.grid)
         boundary = FluidBoundary.from_config(grid, scene.boundary, scene.damping,
-                                             scene.fluid.density_g_cm3, scene.time.dt_s)
+                                             scene.fluid.density_g_cm3, scene.time.dt_s, tube_radius_cm)
         return cls(grid, boundary, scene.fluid.density_g_cm3, scene.fluid.viscosity_poise, scene.precision,
                    device, scene.pressure_solver, scene.time.advection)
 

@@ -77,7 +77,7 @@ def build_valve(valve: ValveConfig, tube: TubeConfig | None, *, scene_hash: str 
     model = _join(parts, x_loaded, mesh)
     model.metadata.update({"scene_hash": scene_hash, "valve_config_hash": config_hash(valve),
                            "zfwarp_version": __version__, "n_circumferential": mesh.n, "n_radial": mesh.k_max,
-                           "n_layers": valve.n_layers})
+                           "n_layers": valve.n_layers, "thickness_um": valve.thickness_um})
     clock.lap("assemble_s")
     built = ValveBuild(model, mesh, law, x_loaded, x_open, estimate, {"loaded": loaded, "open": opened})
     built.summary = summarize(built, valve, clock.times)

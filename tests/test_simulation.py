@@ -1,0 +1,143 @@
+"""The run's wiring: fluxes, the inlet waveform and the RCR outlet inside the time loop, the tube's
+damping mask, and the default scene from the command line."""
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import warp as wp
+
+from zfwarp.scene import load_scene
+from zfwarp.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parent.parent
+
+TUBE_SCENE = """
+name = "tube_box"
+precision = "float64"
+[grid]
+cells = [12, 12, 16]
+h_cm = 4.0e-3
+origin_cm = [-0.024, -0.024, -0.02]
+[fluid]
+[time]
+dt_s = 2.0e-5
+end_time_s = 1.0e-3
+[pressure_solver]
+rtol = 1e-10
+[boundary.inlet]
+shape = "disc"
+radius_cm = 0.018
+pressure_mmhg = 1.0
+[boundary.outlet]
+shape = "disc"
+radius_cm = 0.018
+[damping]
+outside_radius_cm = 0.018
+"""
+
+RCR = """
+[outlet]
+parameters = "given"
+r_p_dyn_s_cm5 = 2.0e5
+c_cm5_dyn = 1.0e-8
+r_d_dyn_s_cm5 = 2.0e6
+p_wk_initial_mmhg = 0.3
+startup = false
+"""
+
+WAVEFORM = f"""
+[inlet]
+waveform_file = "{ROOT / 'configs' / 'ventricular_pressure_reconstruction.csv'}"
+cycle_s = 0.004
+"""
+
+
+def _simulation(tmp_path, text):
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    return Simulation(load_scene(path), "cpu")
+
+
+def test_fluxes_are_the_masked_sums_of_w_over_their_planes(tmp_path):
+    sim = _simulation(tmp_path, TUBE_SCENE)
+    grid = sim.fluid.grid
+    w = np.random.default_rng(3).standard_normal(grid.face_shape(2))
+    sim.fluid.state.velocity[2].assign(wp.array(w, dtype=wp.float64))
+    q_in, q_valve, q_out = sim.fluxes_ml_s()
+    x, y = grid.cell_centres(0), grid.cell_centres(1)
+    ring = (x[:, None] ** 2 + y[None, :] ** 2) <= 0.018 ** 2  # no [valve]: the outlet lumen's radius
+    area = grid.h_cm ** 2
+    assert sim.valve_plane == 5  # z = 0 is 0.02 cm / 4e-3 cm = 5 faces above the inlet
+    np.testing.assert_allclose(q_in, area * w[:, :, 0][sim.fluid.boundary.lumen_lo].sum(), rtol=1e-13)
+    np.testing.assert_allclose(q_valve, area * w[:, :, 5][ring].sum(), rtol=1e-13)
+    np.testing.assert_allclose(q_out, area * w[:, :, 16][sim.fluid.boundary.lumen_hi].sum(), rtol=1e-13)
+
+
+def test_the_loop_drives_the_outlet_by_backward_euler_rcr_with_the_outlet_flux(tmp_path):
+    """Replaying the Windkessel recurrence from the recorded outlet fluxes gives, step by step, the
+    outlet pressures the fluid was given: P_Ao at step n+1 = P_wk^n + R_p Q^n."""
+    sim = _simulation(tmp_path, TUBE_SCENE + RCR)
+    records = [sim.step() for _ in range(40)]
+    r_p, c, r_d, dt = 2.0e5, 1.0e-8, 2.0e6, 2.0e-5
+    p_wk, q = 0.3 * 1333.22, 0.0
+    for record in records:
+        np.testing.assert_allclose(record.p_ao_dyn_cm2, p_wk + r_p * q, rtol=1e-13)
+        q = record.q_outlet_ml_s
+        p_wk = (c / dt * p_wk + q) / (c / dt + 1.0 / r_d)
+    # the inflow really is pushing: 1 mmHg in, the Windkessel pressure rising from 0.3 mmHg
+    assert records[-1].q_outlet_ml_s > 0 and p_wk > 0.3 * 1333.22
+    # incompressible: what enters leaves (CG tolerance 1e-10)
+    np.testing.assert_allclose(records[-1].q_inlet_ml_s, records[-1].q_outlet_ml_s, rtol=1e-7)
+
+
+def test_the_inlet_pressure_is_the_waveform_at_the_end_of_each_step(tmp_path):
+    sim = _simulation(tmp_path, TUBE_SCENE + WAVEFORM)
+    for n in range(1, 11):
+        record = sim.step()
+        np.testing.assert_allclose(record.p_v_dyn_cm2, sim.waveform.pressure_dyn_cm2(n * 2.0e-5), rtol=1e-12)
+    assert sim.end_time_s(cycles=2.5) == 2.5 * 0.004
+
+
+def test_damping_that_follows_the_tube_leaves_the_inlet_extender_open():
+    """With follow_tube, a face 30 um outside the tube's radius is free in the extender (radius +50 um
+    at the inlet) and damped at the annulus."""
+    from zfwarp.fluid.boundary import FluidBoundary
+    from zfwarp.fluid.config import BoundaryConfig, DampingConfig
+    from zfwarp.grid import Grid
+    from zfwarp.simulation import tube_profile
+
+    scene = load_scene(ROOT / "configs" / "zebrafish.toml")
+    grid = Grid((40, 40, 64), 2.0e-3, (-0.04, -0.04, -0.03))
+    boundary = FluidBoundary.from_config(grid, BoundaryConfig(), DampingConfig(follow_tube=True), 1.0, 1e-6,
+                                         tube_profile(scene))
+    kappa_w = boundary.damping[2]
+    x, y, z = grid.face_coordinates(2)
+    i = int(np.argmin(np.abs(x - (scene.valve.radius_cm + 0.003))))
+    j = int(np.argmin(np.abs(y)))
+    r = np.hypot(x[i], y[j])
+    assert scene.valve.radius_cm + 0.002 < r < scene.valve.radius_cm + 0.004
+    assert kappa_w[i, j, 0] == 0.0                                   # z = -0.03: extender, radius + 50 um
+    assert kappa_w[i, j, int(np.argmin(np.abs(z)))] == 0.25 / 1e-6   # z = 0: radius 181.5 um
+
+
+def test_the_default_scene_runs_from_the_command_line(tmp_path, run_module):
+    out = tmp_path / "run"
+    result = run_module("zfwarp.simulate", "--device", "cpu", "--steps", "40", "--out", str(out), "--no-progress",
+                        "--no-pictures")
+    assert result.returncode == 0, result.stderr
+    assert "R_p = 1.377e+05" in result.stdout and "C = 1.0029e-07" in result.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scene"] == "zebrafish_small" and summary["steps"] == 40
+    assert summary["structure_points"] > 1000
+    scene = load_scene(ROOT / "configs" / "zebrafish_small.toml")
+    waveform = scene.inlet.build()
+    with h5py.File(out / "timeseries.h5") as f:
+        t, p_v = f["t_s"][:], f["p_v_mmhg"][:]
+        assert all(np.isfinite(f[name][:]).all() for name in f)
+        assert f.attrs["cycle_s"] == 0.32
+    np.testing.assert_allclose(p_v, waveform.pressure_mmhg(t), rtol=1e-12)
+    with h5py.File(out / "structure.h5") as f:
+        assert f["positions_cm"].shape[1:] == (len(f["point_index"]), 3)
+    assert (out / "model.h5").is_file() and (out / "inlet_waveform_coefficients.txt").is_file()

@@ -1,0 +1,22 @@
+"""Scene block ``[output]``: what a run writes besides summary.json, and how often."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import option
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    sample_every_steps: int = option(0, doc="steps between time-series rows; 0: about 2000 rows per cycle "
+                                     "(or 200 per run without an [inlet] waveform)", ge=0)
+    structure_every_s: float = option(0.0, doc="simulated time between saved leaflet positions (structure.h5, "
+                                      "read for the leaflet mechanics); 0: 64 a cycle", ge=0.0)
+    fields_every_s: float = option(0.0, doc="simulated time between snapshots of the fluid and all points "
+                                   "(fields.h5: the VTK series and the pictures are made from it); 0: 16 a "
+                                   "cycle (or 16 a run)", ge=0.0)
+    fields_from_s: float = option(0.0, doc="no fields.h5 snapshots before this time (s), to keep the file small",
+                                  ge=0.0)
+    pictures: bool = option(True, doc="VTK series (vtk/) and PNG pictures at the end of the run, where pyvista "
+                            "and matplotlib are installed (python -m zfwarp.pictures makes them later)")

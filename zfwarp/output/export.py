@@ -1,0 +1,48 @@
+"""The ParaView series of a run (RUN_DIR/vtk/fluid.pvd and structure.pvd) from its fields.h5.
+
+The run itself writes only HDF5 (any machine can: the GPU machines have no pyvista); the series is
+made here, on the run's machine at the end or later by ``python -m zfwarp.pictures``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..grid import Grid
+
+
+def structure_model_of(run_dir: Path):
+    """The structure model a run used: RUN_DIR/model.h5, or the model_file its summary names."""
+    from ..valve.model import load_h5
+
+    path = run_dir / "model.h5"
+    if not path.is_file():
+        summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
+        path = Path(summary.get("model_file") or run_dir / "model.h5")
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: no structure model (model.h5, or the summary's model_file {str(path)!r})")
+    return load_h5(path)
+
+
+def export_vtk(run_dir: str | Path) -> int:
+    """Write RUN_DIR/vtk/ from RUN_DIR/fields.h5; returns the number of snapshots."""
+    import h5py
+
+    from .vtk import VTKSeries, fluid_image, structure_polydata
+
+    run_dir = Path(run_dir)
+    with h5py.File(run_dir / "fields.h5", "r") as f:
+        grid = Grid(tuple(int(n) for n in f.attrs["cells"]), float(f.attrs["h_cm"]),
+                    tuple(float(x) for x in f.attrs["origin_cm"]))
+        times = f["t_s"][...]
+        model = structure_model_of(run_dir) if "points_cm" in f else None
+        fluid = VTKSeries(run_dir / "vtk", "fluid")
+        structure = VTKSeries(run_dir / "vtk", "structure") if model is not None else None
+        for s, t in enumerate(times):
+            fluid.add(float(t), fluid_image(grid, *(f[name][s].astype(float) for name in
+                                                   ("u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2"))))
+            if structure is not None:
+                structure.add(float(t), structure_polydata(model, f["points_cm"][s].astype(float)))
+    return len(times)

@@ -1,0 +1,207 @@
+"""A run's physics in one object: the fluid, an optional immersed structure, and the pressure
+models at the inlet and outlet lumens, advanced together; plus the fluxes a run reports.
+
+One step t_n -> t_n + dt:
+1. P_V = the inlet pressure at t_n + dt (a waveform, or the scene's constant);
+   P_Ao = the outlet's pressure at t_n (the RCR from the flux of the step before, with its
+   start-up ramp; or the constant). The fluid step imposes both as lumen pressures.
+2. The coupled IB step (or the fluid step alone).
+3. The fluxes through the inlet lumen, the annulus ring (z = 0) and the outlet lumen, summed on
+   the device in float64; the RCR advances by backward Euler with the outlet flux (fsi.md 5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .errors import ConfigError
+from .fluid.boundary import lumen_mask
+from .fluid.solver import FluidSolver
+from .kernels import mac
+from .units import mmhg_to_dyn_cm2
+
+INLET, VALVE, OUTLET = 0, 1, 2
+
+
+class ConstantInlet:
+    def __init__(self, p_dyn_cm2: float):
+        self.p_dyn_cm2 = p_dyn_cm2
+
+    def pressure_dyn_cm2(self, t_s: float) -> float:
+        return self.p_dyn_cm2
+
+
+class ConstantOutlet:
+    """The outlet interface of ``boundary.rcr.RCROutlet`` for a fixed pressure."""
+
+    def __init__(self, p_dyn_cm2: float):
+        self.p_dyn_cm2 = p_dyn_cm2
+
+    def outlet_pressure_dyn_cm2(self) -> float:
+        return self.p_dyn_cm2
+
+    def advance(self, dt_s: float, q_ml_s: float) -> float:
+        return self.p_dyn_cm2
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
+@dataclass
+class StepRecord:
+    """What one step did (CGS: dyn/cm^2, ml/s = cm^3/s)."""
+
+    cg_iterations: int
+    p_v_dyn_cm2: float
+    p_ao_dyn_cm2: float
+    q_inlet_ml_s: float
+    q_valve_ml_s: float
+    q_outlet_ml_s: float
+
+
+def tube_profile(scene):
+    """z (cm) -> the test chamber's inner radius (cm), from [tube] and [valve]; None without them."""
+    if scene.tube is None or scene.valve is None:
+        return None
+    from .valve.tube import tube_radius
+
+    return lambda z: tube_radius(scene.tube, scene.valve, np.asarray(z, dtype=float))
+
+
+def leaflet_tissue_volume_cm3(model, thickness_cm: float) -> float:
+    """Leaflet area (the quads of layer 0's (j, k) grid at the open configuration) x thickness."""
+    from .valve.model import KIND_LEAFLET
+
+    on_grid = (model.point_kind == KIND_LEAFLET) & (model.point_layer == 0) & (model.point_jk[:, 0] >= 0)
+    index = {tuple(jk): i for i, jk in zip(np.flatnonzero(on_grid), model.point_jk[on_grid])}
+    x, area = model.points_cm, 0.0
+    for (j, k), i00 in index.items():
+        i10, i01, i11 = index.get((j + 1, k)), index.get((j, k + 1)), index.get((j + 1, k + 1))
+        if None not in (i10, i01, i11):
+            area += 0.5 * np.linalg.norm(np.cross(x[i11] - x[i00], x[i01] - x[i10]))
+    return area * thickness_cm
+
+
+class Simulation:
+    """Owns the solvers and the boundary models of one scene; ``step()`` advances everything."""
+
+    def __init__(self, scene, device: str, model=None):
+        """``model``: the structure (a zfwarp.valve StructureModel or an ib.LagrangianBody) when the
+        scene has an [ib] block; the caller loads or builds it."""
+        self.scene = scene
+        self.device = device
+        self.dt_s = scene.time.dt_s
+        self.fluid = FluidSolver.from_scene(scene, device, tube_radius_cm=tube_profile(scene))
+        grid = self.fluid.grid
+        self.waveform = None
+        if scene.inlet is not None:
+            self.waveform = scene.inlet.build()
+            self.inlet = self.waveform
+        else:
+            self.inlet = ConstantInlet(mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg))
+        if scene.outlet is not None:
+            self.outlet = scene.outlet.build(self.cycle_s or 0.32, p_ventricle=self.inlet.pressure_dyn_cm2)
+        else:
+            self.outlet = ConstantOutlet(mmhg_to_dyn_cm2(scene.boundary.outlet.pressure_mmhg))
+
+        self.model = model
+        self.integrator = None
+        if scene.ib is not None:
+            from .ib import IBCoupling, IBIntegrator, IBStructure, LagrangianBody
+
+            if model is None:
+                raise ConfigError(f"{scene.source} [ib]: no structure model given")
+            body = model if isinstance(model, LagrangianBody) else LagrangianBody.from_model(model)
+            self.structure = IBStructure(body, scene.precision, device)
+            self.integrator = IBIntegrator(self.fluid, self.structure, IBCoupling(grid, scene.ib.delta, device),
+                                           scene.ib.scheme)
+        self.stepper = self.integrator or self.fluid
+
+        self.annulus_radius_cm = (scene.valve.radius_cm if scene.valve is not None else
+                                  scene.boundary.outlet.radius_cm if scene.boundary.outlet.shape == "disc" else None)
+        self.valve_plane = int(np.clip(round(-grid.origin_cm[2] / grid.h_cm), 0, grid.shape[2]))
+        self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
+        planes = ((INLET, 0, self.fluid.boundary.lumen_lo), (VALVE, self.valve_plane, self._ring_mask()),
+                  (OUTLET, grid.shape[2], self.fluid.boundary.lumen_hi))
+        self._flux_masks = [wp.array(mask.astype(np.int32), dtype=wp.int32, device=device) for _, _, mask in planes]
+        self._flux_launches = [
+            wp.launch(mac.z_plane_flux, dim=grid.shape[:2], device=device, record_cmd=True,
+                      inputs=[self.fluid.state.velocity[2], k, mask, wp.float64(grid.h_cm ** 2), slot,
+                              self._fluxes])
+            for (slot, k, _), mask in zip(planes, self._flux_masks)]
+        self.last = StepRecord(0, self.inlet.pressure_dyn_cm2(0.0), self.outlet.outlet_pressure_dyn_cm2(),
+                               0.0, 0.0, 0.0)
+
+    # -- times ------------------------------------------------------------------------------------
+    @property
+    def cycle_s(self) -> float | None:
+        return None if self.scene.inlet is None else self.scene.inlet.cycle_s
+
+    def end_time_s(self, cycles: float | None = None) -> float:
+        """The simulated time: ``cycles`` (the command line's), else the scene's [time]."""
+        cycles = cycles if cycles is not None else self.scene.time.cycles
+        if cycles is None:
+            return self.scene.time.end_time_s
+        if self.cycle_s is None:
+            raise ConfigError(f"{self.scene.source}: a duration in cycles needs an [inlet] waveform (its cycle_s)")
+        return cycles * self.cycle_s
+
+    def steps_for(self, end_time_s: float) -> int:
+        return int(math.ceil(end_time_s / self.dt_s - 1e-9))
+
+    @property
+    def time_s(self) -> float:
+        return self.fluid.state.time_s
+
+    @property
+    def step_count(self) -> int:
+        return self.fluid.state.step
+
+    # -- the step ---------------------------------------------------------------------------------
+    def step(self) -> StepRecord:
+        dt = self.dt_s
+        p_v = self.inlet.pressure_dyn_cm2(self.time_s + dt)
+        p_ao = self.outlet.outlet_pressure_dyn_cm2()
+        iterations = self.stepper.step(dt, p_v, p_ao)
+        q_in, q_valve, q_out = self.fluxes_ml_s()
+        self.outlet.advance(dt, q_out)
+        self.last = StepRecord(iterations, p_v, p_ao, q_in, q_valve, q_out)
+        return self.last
+
+    def fluxes_ml_s(self) -> tuple[float, float, float]:
+        """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s)."""
+        self._fluxes.zero_()
+        for cmd in self._flux_launches:
+            cmd.launch()
+        return tuple(float(q) for q in self._fluxes.numpy())
+
+    def _ring_mask(self) -> np.ndarray:
+        grid = self.fluid.grid
+        if self.annulus_radius_cm is None:
+            return np.ones(grid.shape[:2], dtype=bool)
+        from .fluid.config import LumenConfig
+
+        return lumen_mask(grid, LumenConfig(shape="disc", radius_cm=self.annulus_radius_cm))
+
+    # -- diagnostics --------------------------------------------------------------------------------
+    def positions_numpy(self) -> np.ndarray | None:
+        return None if self.integrator is None else self.integrator.positions_numpy()
+
+    def point_velocities_numpy(self) -> np.ndarray | None:
+        """Velocity (cm/s) of every point over the last step: the interpolated fluid velocity."""
+        return None if self.integrator is None else self.integrator.point_velocity_numpy()
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Host copies of the fluid and structure state (the last good state of a failed run)."""
+        u, v, w = self.fluid.velocity_numpy()
+        state = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": self.fluid.pressure_numpy()}
+        if self.integrator is not None:
+            state["points_cm"] = self.integrator.positions_numpy()
+        return state
