@@ -1,0 +1,80 @@
+"""The Dask cluster that sweeps and calibrations run on (docs/sweeps.md).
+
+Three ways, chosen on the command line: an existing scheduler (``--scheduler ADDRESS``: a
+``dask scheduler`` started by hand, or a dask-jobqueue cluster on SLURM/PBS); one local worker per
+GPU (``--gpus N``); or, by default, a LocalCluster of single-threaded worker processes, one per
+core. Every worker runs one task at a time: a valve build is single-threaded SuperLU and a run
+owns its device, so more threads per worker would only make tasks wait for each other's cores.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+
+from .errors import ConfigError
+
+# Numerical libraries would each start a thread per core in every worker and oversubscribe the machine.
+SINGLE_THREADED = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
+def local_cluster(workers: int | None = None):
+    """A LocalCluster of ``workers`` processes (default: one per core), one thread each."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR, env=SINGLE_THREADED)
+
+
+def gpu_cluster(gpus: int):
+    """One worker per GPU: worker i sees only GPU i (CUDA_VISIBLE_DEVICES) and offers the resource GPU = 1."""
+    from distributed import Nanny, Scheduler, SpecCluster
+    workers = {f"gpu{i}": {"cls": Nanny, "options": {
+        "nthreads": 1, "resources": {"GPU": 1}, "silence_logs": logging.ERROR,
+        "env": {**SINGLE_THREADED, "CUDA_VISIBLE_DEVICES": str(i)}}} for i in range(gpus)}
+    scheduler = {"cls": Scheduler, "options": {"dashboard_address": None}}
+    return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.ERROR)
+
+
+def add_arguments(parser) -> None:
+    group = parser.add_argument_group("where the tasks run (default: a LocalCluster, one worker per core)")
+    group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    group.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    group.add_argument("--gpus", type=int, help="a local cluster of one worker per GPU (resource GPU = 1 each)")
+
+
+@contextlib.contextmanager
+def client_for(args):
+    """The Client that ``add_arguments``'s options ask for, closed (with its cluster) on leaving.
+
+    Yields (client, a few words saying what it is).
+    """
+    from distributed import Client
+    for name in ("workers", "gpus"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ConfigError(f"--{name} {value}: expected a positive number")
+    chosen = [f"--{name}" for name in ("scheduler", "workers", "gpus") if getattr(args, name)]
+    if len(chosen) > 1:
+        raise ConfigError(f"{' and '.join(chosen)}: expected at most one of --scheduler, --workers, --gpus")
+    if args.scheduler:
+        try:
+            client = Client(args.scheduler, timeout="10s")
+        except (OSError, TimeoutError) as err:
+            raise ConfigError(f"--scheduler {args.scheduler}: cannot connect ({err})") from None
+        with client:
+            yield client, f"scheduler {args.scheduler}"
+        return
+    cluster = gpu_cluster(args.gpus) if args.gpus else local_cluster(args.workers)
+    with cluster, Client(cluster) as client:
+        kind = f"{args.gpus} GPU workers" if args.gpus else f"LocalCluster of {len(cluster.workers)} worker processes"
+        yield client, kind
+
+
+def check_resources(client, resources: dict) -> None:
+    """Tasks that ask for a resource no worker offers would wait forever: say so instead."""
+    offered = [w.get("resources", {}) for w in client.scheduler_info()["workers"].values()]
+    for name, amount in resources.items():
+        if not any(r.get(name, 0) >= amount for r in offered):
+            raise ConfigError(f"resources {name} = {amount}: no worker offers it (start workers with "
+                              f"--resources {name}={amount}, or pass --gpus N for one local worker per GPU)")
