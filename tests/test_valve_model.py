@@ -7,7 +7,8 @@ import pytest
 
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import TubeConfig, ValveConfig
-from zfwarp.valve.model import (DIRECTION_CROSS_LAYER, DIRECTION_TUBE, KIND_LEAFLET, KIND_TUBE, LAW_LINEAR,
+from zfwarp.valve.model import (DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, DIRECTION_TUBE,
+                                KIND_LEAFLET, KIND_TUBE, LAW_LINEAR,
                                 load_h5, save_h5, write_vtp)
 from zfwarp.valve.tube import build_tube
 
@@ -76,9 +77,19 @@ def test_split_links_keep_the_strain_and_no_link_is_long(built):
     leaflet_links = m.point_kind[m.link_ends[:, 0]] == KIND_LEAFLET
     law = built.law
     kept = law.has_law
-    # rest lengths of the pieces add up to the original links' (per layer)
-    total_rest = m.link_rest_length_cm[leaflet_links & (m.link_direction < DIRECTION_CROSS_LAYER)].sum()
-    assert total_rest == pytest.approx(3 * law.rest[kept].sum(), rel=1e-12)
+    fibres = leaflet_links & (m.link_direction < DIRECTION_CROSS_LAYER)
+    layer = m.point_layer[m.link_ends[:, 0]]
+    # in layer 1 the rest lengths of the pieces add up to the original links'
+    assert m.link_rest_length_cm[fibres & (layer == 0)].sum() == pytest.approx(law.rest[kept].sum(), rel=1e-12)
+    # the moved layers start in layer 1's state: no link stretched beyond layer 1's range, also
+    # across the commissures, where the cusps move apart
+    strain = length / m.link_rest_length_cm - 1.0
+    for direction in (DIRECTION_CIRC, DIRECTION_RADIAL):
+        family = fibres & (m.link_direction == direction)
+        first = strain[family & (layer == 0)]
+        for c in (1, 2):
+            assert first.min() - 1e-9 <= strain[family & (layer == c)].min()
+            assert strain[family & (layer == c)].max() <= first.max() + 1e-9
 
 
 def test_tube_counts_springs_and_targets(built):

@@ -154,6 +154,8 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(f"{path}: not valid TOML ({err})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file, expected a scene file (.toml)") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: arrays or tables nested too deeply, expected a scene file (.toml)") from None
 
 
 def as_dict(obj) -> dict:
