@@ -61,7 +61,12 @@ def leaflet_layers(cfg: ValveConfig, mesh: LeafletMesh, law: LeafletLaw, x_open:
     base = law.links[keep]
     m = len(base)
     ends = np.concatenate([base + c * npts for c in range(nl)])
-    rest = np.tile(law.rest[keep], nl)
+    # A cusp moves rigidly, so its links keep their length; a link across a commissure joins two
+    # cusps moved in opposite directions and is stretched by up to twice the shift (at N = 192 to
+    # strain 1.3, exp(57 x 1.3) = 1e32 times the design tension). Such a link gets the rest length
+    # that gives it layer 1's strain: every layer starts in layer 1's state.
+    length = lambda e: np.linalg.norm(points[e[:, 1]] - points[e[:, 0]], axis=1)  # noqa: E731
+    rest = np.concatenate([law.rest[keep] * length(base + c * npts) / length(base) for c in range(nl)])
     kappa = np.tile(law.kappa[keep] / nl, nl)
     eta = np.tile(law.eta[keep], nl)
     direction = np.tile(law.direction[keep], nl)
