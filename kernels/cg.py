@@ -23,7 +23,7 @@ from typing import Any
 import warp as wp
 
 from ._overloads import declare_real_overloads
-from .mac import lumen_faces
+from .mac import FLUID, lumen_faces
 
 BLOCK = 256
 
@@ -48,28 +48,35 @@ class CellLoop:
     per_thread: int                       # cells a thread handles, threads apart
 
 
+@wp.func
+def fluid_at(flags: wp.array3d(dtype=wp.uint8), i: int, j: int, k: int):
+    return (int(flags[i, j, k]) & FLUID) != 0
+
+
 @wp.kernel
 def cell_codes(n: wp.vec3i, lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
-               code: wp.array(dtype=wp.uint8)):
+               flags: wp.array3d(dtype=wp.uint8), code: wp.array(dtype=wp.uint8)):
     """Encode the pressure operator (see mac.py) per cell, so that its kernels need no (i, j, k):
-    bits 0-5 the neighbours i-1, i+1, j-1, j+1, k-1, k+1; bits 6, 7 lumen faces at z low and
-    z high. (Index arithmetic and boundary branches made the CG compute-bound.)"""
+    bits 0-5 the fluid neighbours i-1, i+1, j-1, j+1, k-1, k+1; bits 6, 7 lumen faces at z low
+    and z high. A solid cell gets code 0: no unknown (its row is zero and stays zero).
+    (Index arithmetic and boundary branches made the CG compute-bound.)"""
     i, j, k = wp.tid()
     bits = 0
-    if i > 0:
-        bits = bits | 1
-    if i < n[0] - 1:
-        bits = bits | 2
-    if j > 0:
-        bits = bits | 4
-    if j < n[1] - 1:
-        bits = bits | 8
-    if k > 0:
-        bits = bits | 16
-    if k < n[2] - 1:
-        bits = bits | 32
-    lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
-    bits = bits | (64 * lumen[0]) | (128 * lumen[1])
+    if fluid_at(flags, i, j, k):
+        if i > 0 and fluid_at(flags, i - 1, j, k):
+            bits = bits | 1
+        if i < n[0] - 1 and fluid_at(flags, i + 1, j, k):
+            bits = bits | 2
+        if j > 0 and fluid_at(flags, i, j - 1, k):
+            bits = bits | 4
+        if j < n[1] - 1 and fluid_at(flags, i, j + 1, k):
+            bits = bits | 8
+        if k > 0 and fluid_at(flags, i, j, k - 1):
+            bits = bits | 16
+        if k < n[2] - 1 and fluid_at(flags, i, j, k + 1):
+            bits = bits | 32
+        lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
+        bits = bits | (64 * lumen[0]) | (128 * lumen[1])
     code[(i * n[1] + j) * n[2] + k] = wp.uint8(bits)
 
 
@@ -80,6 +87,15 @@ def coded_diagonal(bits: int):
     for b in range(6):
         count += (bits >> b) & 1
     return count + 2 * ((bits >> 6) & 1) + 2 * ((bits >> 7) & 1)
+
+
+@wp.func
+def coded_inverse_diagonal(bits: int):
+    """1 / diagonal, and 0 for a cell without unknown (a solid cell): the Jacobi preconditioner."""
+    count = coded_diagonal(bits)
+    if count == 0:
+        return wp.float64(0.0)
+    return wp.float64(1.0) / wp.float64(count)
 
 
 @wp.func
@@ -133,7 +149,7 @@ def cg_start(
         if c < loop.size:
             bits = int(loop.code[c])
             rc = b[c] - coded_stencil(x, c, bits, loop)
-            zc = rc / type(rc)(coded_diagonal(bits))
+            zc = rc * type(rc)(coded_inverse_diagonal(bits))
             r[c] = rc
             p[c] = zc
             rz += wp.float64(rc) * wp.float64(zc)
@@ -191,10 +207,9 @@ def cg_update(
             x[c] = x[c] + a * p[c]
             rc = r[c] - a * ap[c]
             r[c] = rc
-            d = wp.float64(coded_diagonal(int(loop.code[c])))
             rr_c = wp.float64(rc) * wp.float64(rc)
             rr += rr_c
-            rz += rr_c / d
+            rz += rr_c * coded_inverse_diagonal(int(loop.code[c]))
     block_add(s, RZ_NEW, rz)
     block_add(s, RR, rr)
 
@@ -217,9 +232,8 @@ def cg_direction(
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            d = coded_diagonal(int(loop.code[c]))
             rc = r[c]
-            p[c] = rc / type(rc)(d) + type(rc)(beta) * p[c]
+            p[c] = rc * type(rc)(coded_inverse_diagonal(int(loop.code[c]))) + type(rc)(beta) * p[c]
 
 
 declare_real_overloads(pressure_apply, cg_start, cg_apply, cg_update, cg_direction)

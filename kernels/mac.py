@@ -8,6 +8,13 @@ a-faces, an array of shape (n + e_a). Boundaries:
   boundary w-face is an unknown, updated like an interior face with dw/dz = 0 across the
   boundary. Outside the lumen: a no-slip wall.
 
+Solid cells (``flags``, per cell: bit 0 fluid, bit 1 "a solid cell within one cell"): a rigid
+wall as a mask on the grid. A face with a solid cell on either side is a wall: its velocity is
+zero and it is not an unknown; the pressure of a solid cell is not an unknown either (cg.py). In
+the momentum stencil a tangential neighbour face in the solid is replaced by the negated centre
+value, which puts zero velocity on the cell face between the fluid and the solid (a staircase
+wall, as the box's own walls).
+
 Ghost values (``sample``): across a boundary along a component's own (normal) axis the value is
 mirrored, which gives the zero normal gradient used on lumen faces; along a tangential axis the
 ghost is the negated nearest value, which puts zero velocity on the wall halfway between.
@@ -70,10 +77,32 @@ def is_boundary_face(a: int, idx: wp.vec3i, n: wp.vec3i):
     return idx[a] == 0 or idx[a] == n[a]
 
 
+FLUID = 1
+NEAR_SOLID = 2
+
+
+@wp.func
+def is_fluid(flags: wp.array3d(dtype=wp.uint8), idx: wp.vec3i, n: wp.vec3i):
+    """True for a fluid cell; cells outside the box count as fluid (the box walls are handled apart)."""
+    for d in range(3):
+        if idx[d] < 0 or idx[d] >= n[d]:
+            return True
+    return (int(flags[idx[0], idx[1], idx[2]]) & FLUID) != 0
+
+
+@wp.func
+def is_solid_face(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
+    """True for an a-face with a solid cell on either side."""
+    return not (is_fluid(flags, idx, n) and is_fluid(flags, shifted(idx, a, -1), n))
+
+
 @wp.func
 def is_open_face(a: int, idx: wp.vec3i, n: wp.vec3i,
-                 lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
-    """True for the faces whose velocity is an unknown: interior faces and lumen faces."""
+                 lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
+                 flags: wp.array3d(dtype=wp.uint8)):
+    """True for the faces whose velocity is an unknown: interior faces and lumen faces, off the solid."""
+    if is_solid_face(a, idx, n, flags):
+        return False
     if not is_boundary_face(a, idx, n):
         return True
     if a != 2:
@@ -115,14 +144,19 @@ def advect_diffuse_interior(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any),
 
 @wp.func
 def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any), qc: wp.array3d(dtype=Any),
-                            a: int, b: int, c: int, idx: wp.vec3i, n: wp.vec3i):
-    """(h^2 lap q, 2 h (u . grad) q) at any open a-face, ghost values from ``sample``."""
+                            a: int, b: int, c: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
+    """(h^2 lap q, 2 h (u . grad) q) at any open a-face, ghost values from ``sample`` and the solid."""
     q0 = q[idx[0], idx[1], idx[2]]
     lap = type(q0)(-6.0) * q0
     adv = type(q0)(0.0)
     for d in range(3):
         qp = sample(q, a, shifted(idx, d, 1), n)
         qm = sample(q, a, shifted(idx, d, -1), n)
+        if d != a:
+            if is_solid_face(a, shifted(idx, d, 1), n, flags):
+                qp = -q0
+            if is_solid_face(a, shifted(idx, d, -1), n, flags):
+                qm = -q0
         lap = lap + qp + qm
         vel = q0
         if d == b:
@@ -131,6 +165,18 @@ def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any),
             vel = transverse_velocity(qc, c, a, idx, n)
         adv = adv + vel * (qp - qm)
     return lap, adv
+
+
+@wp.func
+def near_solid(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
+    """True when a solid cell lies within one cell of either cell of a-face ``idx``."""
+    lo = shifted(idx, a, -1)
+    near = 0
+    if idx[a] < n[a]:
+        near = near | int(flags[idx[0], idx[1], idx[2]])
+    if idx[a] > 0:
+        near = near | int(flags[lo[0], lo[1], lo[2]])
+    return (near & NEAR_SOLID) != 0
 
 
 @wp.func
@@ -151,6 +197,7 @@ def momentum_predict(
     n: wp.vec3i,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
+    flags: wp.array3d(dtype=wp.uint8),
     force: wp.array3d(dtype=Any),
     damping: wp.array3d(dtype=Any),
     use_damping: int,
@@ -170,15 +217,15 @@ def momentum_predict(
     i, j, k = wp.tid()
     idx = wp.vec3i(i, j, k)
     zero = type(dt)(0.0)
-    if not is_open_face(a, idx, n, lumen_lo, lumen_hi):
+    if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
         q_star[i, j, k] = zero
         return
     lap = zero
     adv = zero
-    if reads_no_ghost(a, i, j, k, n):
+    if reads_no_ghost(a, i, j, k, n) and not near_solid(a, idx, n, flags):
         lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k)
     else:
-        lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n)
+        lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n, flags)
     adv = adv * type(dt)(0.5) * inv_h
     old = adv_prev[i, j, k]
     adv_prev[i, j, k] = adv
@@ -245,6 +292,7 @@ def project(
     n: wp.vec3i,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
+    flags: wp.array3d(dtype=wp.uint8),
     p: wp.array3d(dtype=Any),
     p_lo: Any,
     p_hi: Any,
@@ -254,7 +302,7 @@ def project(
     """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P."""
     i, j, k = wp.tid()
     idx = wp.vec3i(i, j, k)
-    if not is_open_face(a, idx, n, lumen_lo, lumen_hi):
+    if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
         q[i, j, k] = type(p_lo)(0.0)
         return
     two = type(p_lo)(2.0)

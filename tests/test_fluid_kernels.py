@@ -64,3 +64,34 @@ def test_force_on_fluid_at_rest_gives_dt_f_over_rho_before_projection(device):
     u, v, w = solver.velocity_numpy()
     np.testing.assert_allclose(w, 1e-4 * 3.0 / 2.0, rtol=1e-12)
     assert np.abs(u).max() < 1e-14 and np.abs(v).max() < 1e-14
+
+
+def test_solid_cells_make_the_same_duct_as_the_box_walls(device):
+    """A 6 x 4 duct cut out of a 10 x 8 box by solid cells (the tube mask) is the 6 x 4 box:
+    pressure-driven flow from rest, 30 steps with advection, equal to round-off (float64)."""
+    from zfwarp.fluid.boundary import cell_flags
+
+    h, nz, steps = 1.0e-3, 6, 30
+    small = Grid((6, 4, nz), h)
+    big = Grid((10, 8, nz), h)
+    fluid = np.zeros(big.shape, dtype=bool)
+    fluid[2:8, 3:7] = True
+    config = PressureSolverConfig(rtol=1e-13)
+    box = FluidSolver(small, FluidBoundary(np.ones((6, 4), bool), np.ones((6, 4), bool)), 1.0, 0.04,
+                      "float64", device, config)
+    cut = FluidSolver(big, FluidBoundary(fluid[:, :, 0], fluid[:, :, -1], flags=cell_flags(fluid)), 1.0, 0.04,
+                      "float64", device, config)
+    dt = 0.2 * h * h / (6 * 0.04)
+    for _ in range(steps):
+        box.step(dt, 200.0, 0.0)
+        cut.step(dt, 200.0, 0.0)
+    (u0, v0, w0), (u1, v1, w1) = box.velocity_numpy(), cut.velocity_numpy()
+    scale = np.abs(w0).max()
+    assert scale > 0.1  # the flow has started
+    np.testing.assert_allclose(w1[2:8, 3:7], w0, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(u1[2:9, 3:7], u0, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(v1[2:8, 3:8], v0, rtol=0, atol=1e-10 * scale)
+    outside = np.ones(w1.shape, bool)
+    outside[2:8, 3:7] = False
+    assert np.abs(w1[outside]).max() == 0.0
+    np.testing.assert_allclose(cut.pressure_numpy()[2:8, 3:7], box.pressure_numpy(), rtol=1e-9)

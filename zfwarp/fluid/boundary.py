@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..grid import Grid
+from ..kernels.mac import FLUID, NEAR_SOLID
 from .config import BoundaryConfig, DampingConfig, LumenConfig
 
 
@@ -33,13 +34,36 @@ def outside_cylinder(grid: Grid, axis: int, radius_cm, centre_cm) -> np.ndarray:
     return r2[:, :, None] > (np.asarray(radius, dtype=float) ** 2)[None, None, :]
 
 
+def cell_flags(fluid: np.ndarray) -> np.ndarray:
+    """Per cell (uint8): FLUID where ``fluid``, NEAR_SOLID where a solid cell lies within one cell."""
+    from scipy.ndimage import binary_dilation
+
+    near = binary_dilation(~fluid, structure=np.ones((3, 3, 3), bool))
+    return (fluid.astype(np.uint8) * FLUID) | (near.astype(np.uint8) * NEAR_SOLID)
+
+
+def fluid_cells(grid: Grid, boundary: BoundaryConfig) -> np.ndarray:
+    """Which cells are fluid: all, or those within ``wall_outside_radius_cm`` of the wall's axis."""
+    if boundary.wall_outside_radius_cm <= 0.0:
+        return np.ones(grid.shape, dtype=bool)
+    x = grid.cell_centres(0)[:, None] - boundary.wall_centre_cm[0]
+    y = grid.cell_centres(1)[None, :] - boundary.wall_centre_cm[1]
+    inside = x * x + y * y <= boundary.wall_outside_radius_cm ** 2
+    return np.broadcast_to(inside[:, :, None], grid.shape).copy()
+
+
 @dataclass(frozen=True)
 class FluidBoundary:
-    """Lumen masks of the two z faces and the damping coefficient kappa_d on each face component."""
+    """Lumen masks of the two z faces, the cell flags (fluid, near the solid) and the damping
+    coefficient kappa_d on each face component."""
 
     lumen_lo: np.ndarray
     lumen_hi: np.ndarray
     damping: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # g/(cm^3 s), per face
+    flags: np.ndarray | None = None  # (nx, ny, nz) uint8; None: every cell is fluid
+
+    def cell_flags(self, shape) -> np.ndarray:
+        return self.flags if self.flags is not None else cell_flags(np.ones(shape, dtype=bool))
 
     @classmethod
     def from_config(cls, grid: Grid, boundary: BoundaryConfig, damping: DampingConfig,
@@ -52,7 +76,9 @@ class FluidBoundary:
         if (damping.follow_tube or radius > 0.0) and damping.coefficient > 0.0:
             value = damping.coefficient * density_g_cm3 / dt_s
             kappa = tuple(value * outside_cylinder(grid, a, radius, damping.centre_cm) for a in range(3))
-        return cls(lumen_mask(grid, boundary.inlet), lumen_mask(grid, boundary.outlet), kappa)
+        fluid = fluid_cells(grid, boundary)
+        return cls(lumen_mask(grid, boundary.inlet) & fluid[:, :, 0], lumen_mask(grid, boundary.outlet) & fluid[:, :, -1],
+                   kappa, cell_flags(fluid))
 
     @property
     def singular(self) -> bool:

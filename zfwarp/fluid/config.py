@@ -62,10 +62,18 @@ class LumenConfig:
 
 @dataclass(frozen=True)
 class BoundaryConfig:
-    """Scene block ``[boundary]``. The x and y faces are no-slip walls."""
+    """Scene block ``[boundary]``. The x and y faces are no-slip walls.
+
+    ``wall_outside_radius_cm`` makes a rigid tube as a mask on the grid: every cell whose centre
+    lies farther from the z axis (through ``wall_centre_cm``) is solid, and the faces between fluid
+    and solid cells are no-slip walls (a staircase; see kernels/mac.py).
+    """
 
     inlet: LumenConfig = option(default_factory=LumenConfig, doc="z-low face")
     outlet: LumenConfig = option(default_factory=LumenConfig, doc="z-high face")
+    wall_outside_radius_cm: float = option(0.0, doc="cells farther than this from the axis are solid wall (cm); "
+                                           "0: none", ge=0.0)
+    wall_centre_cm: tuple[float, ...] = option((0.0, 0.0), doc="axis of the solid wall (x, y) (cm)", length=2)
 
 
 @dataclass(frozen=True)

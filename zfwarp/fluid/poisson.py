@@ -21,6 +21,7 @@ import warp as wp
 from ..errors import ConfigError, SolverError
 from ..grid import Grid
 from ..kernels import arrays, cg
+from ..kernels.mac import FLUID
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
@@ -37,7 +38,9 @@ class PressureSolver:
 
     def __init__(self, grid: Grid, lumen_lo: wp.array, lumen_hi: wp.array, real, device: str,
                  rtol: float = 1e-8, max_iterations: int = 1000, check_every: int = 0,
-                 singular: bool = False, cells_per_thread: int = 0, extrapolate: bool = False):
+                 singular: bool = False, cells_per_thread: int = 0, extrapolate: bool = False,
+                 flags: wp.array | None = None):
+        """``flags``: the cells' FLUID / NEAR_SOLID flags (kernels/mac.py); None: every cell is fluid."""
         if real == wp.float32 and rtol < FLOAT32_RTOL_FLOOR:
             raise ConfigError(f"[pressure_solver] rtol = {rtol:g}: float32 CG cannot reach below "
                               f"{FLOAT32_RTOL_FLOOR:g}; raise rtol or use precision = 'float64'")
@@ -59,15 +62,22 @@ class PressureSolver:
         # Warm start by extrapolation: the pressure is smooth in time, so 2 p^n - p^(n-1) starts the
         # solve closer than p^n does (fewer iterations for the same rtol; docs/performance.md).
         self.previous = vector() if extrapolate else None
-        self._solves = 0
+        self.solves = 0
         self._r, self._p, self._ap = vector(), vector(), vector()
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
         self._codes = wp.zeros(self.size, dtype=wp.uint8, device=device)
-        wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, self._codes])
+        if flags is None:
+            flags = wp.full(grid.shape, FLUID, dtype=wp.uint8, device=device)
+        wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, flags, self._codes])
         self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda
                                                         else DEFAULT_CELLS_PER_THREAD_CPU))
         self.iterations: list[int] = []
         self.residuals: list[float] = []
+
+    def checkpoint_arrays(self) -> dict[str, wp.array]:
+        """The device arrays a restart restores besides ``solution`` (the fluid's pressure): the
+        solution before it, which the extrapolated warm start reads (with the counter ``solves``)."""
+        return {} if self.previous is None else {"previous": self.previous}
 
     def set_cells_per_thread(self, count: int) -> None:
         """Record the CG launches with each thread handling ``count`` cells."""
@@ -112,10 +122,10 @@ class PressureSolver:
         if self.singular:
             self._remove_mean(self.rhs)
         if self.previous is not None:
-            if self._solves == 0:
+            if self.solves == 0:
                 wp.copy(self.previous, self.solution)
             wp.launch(arrays.extrapolate, dim=self.size, device=self.device, inputs=[self.solution, self.previous])
-        self._solves += 1
+        self.solves += 1
         self._s.zero_()
         self._start.launch()
         iterations = 0

@@ -53,10 +53,11 @@ class FluidSolver:
         self.n = wp.vec3i(*grid.shape)
         self.lumen_lo = wp.array(boundary.lumen_lo.astype(np.int32), dtype=wp.int32, device=device)
         self.lumen_hi = wp.array(boundary.lumen_hi.astype(np.int32), dtype=wp.int32, device=device)
+        self.flags = wp.array(boundary.cell_flags(grid.shape), dtype=wp.uint8, device=device)
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
-                                      extrapolate=pressure_solver.warm_start == "extrapolate")
+                                      extrapolate=pressure_solver.warm_start == "extrapolate", flags=self.flags)
         zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
         self.state = FluidState(
             velocity=tuple(zeros(a) for a in range(3)),
@@ -102,7 +103,7 @@ class FluidSolver:
         placeholder = r(0.0)
         self._momentum = [
             wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi,
+                      inputs=[q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi, self.flags,
                               state.force[a], self._damping[a], use_damping, self._adv_prev[a],
                               placeholder, placeholder, placeholder, r(1.0 / h), r(self.nu), r(1.0 / self.rho),
                               self._q_star[a]])
@@ -112,7 +113,7 @@ class FluidSolver:
                                       placeholder, placeholder, self.poisson.rhs])
         self._project = [
             wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[self._q_star[a], a, self.n, self.lumen_lo, self.lumen_hi, state.pressure,
+                      inputs=[self._q_star[a], a, self.n, self.lumen_lo, self.lumen_hi, self.flags, state.pressure,
                               placeholder, placeholder, placeholder, state.velocity[a]])
             for a in range(3)]
 
@@ -149,6 +150,15 @@ class FluidSolver:
         state.time_s += dt_s
         state.step += 1
         return iterations
+
+    def checkpoint_arrays(self) -> dict[str, wp.array]:
+        """The device arrays the next step reads (the scalars are ``state.time_s`` and ``state.step``):
+        velocity, pressure, body force, the previous advective term of AB2 and the Poisson solver's."""
+        s, axes = self.state, ("u", "v", "w")
+        arrays = {"pressure": s.pressure}
+        for what, faces in (("velocity", s.velocity), ("force", s.force), ("adv_prev", self._adv_prev)):
+            arrays.update({f"{what}_{a}": q for a, q in zip(axes, faces)})
+        return arrays | {f"poisson_{k}": a for k, a in self.poisson.checkpoint_arrays().items()}
 
     # -- diagnostics (host copies; for analysis and tests, not the hot path) ------------------
     def velocity_numpy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
