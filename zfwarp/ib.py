@@ -212,6 +212,11 @@ class IBIntegrator:
         self.time_s += dt_s
         return iterations
 
+    def checkpoint_arrays(self) -> dict[str, wp.array]:
+        """The device arrays a restart restores (the scalar is ``time_s``): the points' positions; the
+        other point arrays are recomputed from them each step."""
+        return {"positions": self.structure.positions}
+
     def positions_numpy(self) -> np.ndarray:
         return self.structure.positions.numpy().astype(np.float64)
 

@@ -1,20 +1,23 @@
 """``python -m zfwarp.simulate``: run a scene and report what it computed.
 
     python -m zfwarp.simulate [--config FILE] [--device cpu|cuda] [--out DIR] [--cycles C] [--steps N]
-                              [--overwrite] [--no-progress] [--no-pictures]
+                              [--overwrite | --resume] [--no-progress] [--no-pictures]
 
 The default scene is configs/zebrafish_small.toml: the zebrafish valve at the smallest size that still
 opens and closes, one cardiac cycle on a laptop CPU. A scene with an [ib] block immerses a structure
 (read from its model_file, or built from [valve] and [tube]); [inlet] drives the inlet lumen with a
 ventricular pressure waveform and [outlet] closes the outlet with an RCR model. Writes into DIR:
 summary.json, timeseries.h5, model.h5 (a built structure), structure.h5 (leaflet positions at
-intervals), fields.h5 (fluid and points, seldom), vtk/ (ParaView series) and PNG pictures. A run that
-goes unstable stops with exit code 3 and DIR/last_good_state.h5.
+intervals), fields.h5 (fluid and points, seldom), checkpoint_<step>.h5 (the whole state, the newest few),
+vtk/ (ParaView series) and PNG pictures. A run that goes unstable stops with exit code 3 and
+DIR/last_good_state.h5; SIGINT or SIGTERM writes a checkpoint and stops with 130 or 143; --resume
+continues a stopped or killed run from its newest valid checkpoint (docs/checkpoints.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -29,8 +32,10 @@ from .scene import Scene, load_scene
 from .units import ML_PER_UL, dyn_cm2_to_mmhg, mmhg_to_dyn_cm2
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
-COLUMNS = ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
+# the time series; its first column is the key a resume cuts the rows after the checkpoint on
+COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
            "max_speed_cm_s", "leaflet_kinetic_energy_erg")
+EVENTS = ("sample", "structure", "fields", "checkpoint")  # what the recorder does every so many steps
 
 
 def _parse(argv):
@@ -42,6 +47,8 @@ def _parse(argv):
     parser.add_argument("--cycles", type=float, help="run this many cardiac cycles instead of the scene's [time]")
     parser.add_argument("--steps", type=int, help="run this many steps instead of the scene's end time")
     parser.add_argument("--overwrite", action="store_true", help="replace the results in an existing --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its newest valid checkpoint (same scene file)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-pictures", action="store_true", help="no PNG pictures at the end")
     args = parser.parse_args(argv)
@@ -49,14 +56,19 @@ def _parse(argv):
         raise ConfigError(f"--steps {args.steps}: expected a positive number of steps")
     if args.cycles is not None and not args.cycles > 0:
         raise ConfigError(f"--cycles {args.cycles}: expected a positive number of cycles")
+    if args.resume and args.out is None:
+        raise ConfigError("--resume: expected --out DIR, the directory of the run to continue")
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume continues the run in --out, --overwrite replaces it: pass one of them")
     return args
 
 
-def load_structure(scene: Scene):
+def load_structure(scene: Scene, built: Path | None = None):
     """The scene's structure: (model, where it came from); (None, None) without an [ib] block.
 
     From [ib] model_file when given (a zfwarp.valve model, checked by ib.load_body), else built
-    from [valve] and [tube] (python -m zfwarp.build_valve's construction, in memory).
+    from [valve] and [tube] (python -m zfwarp.build_valve's construction, in memory), or read from
+    ``built``, the model.h5 of the run being resumed: the very structure its first part used.
     """
     if scene.ib is None:
         return None, None
@@ -66,6 +78,10 @@ def load_structure(scene: Scene):
 
         load_body(scene.ib.model_file)  # one-line messages for a missing or malformed file
         return load_h5(scene.ib.model_file), scene.ib.model_file
+    if built is not None and built.is_file():
+        from .valve.model import load_h5
+
+        return load_h5(built), f"{built}, built by the run resumed"
     scene.require("valve", command="zfwarp.simulate (an [ib] block without model_file)")
     from .valve.build import build_valve
 
@@ -96,16 +112,29 @@ def _every(interval_s: float, default_s: float | None, dt_s: float, fallback: in
 
 
 class Recorder:
-    """Everything written while the run goes: time-series rows, leaflet positions, field snapshots."""
+    """Everything written while the run goes: time-series rows (appended to timeseries.h5), leaflet
+    positions (structure.h5), field snapshots (fields.h5). With ``resumed`` (the checkpoint a run
+    continues from) the files are reopened without what came after it, and its cadences are kept."""
 
-    def __init__(self, sim, out: Path, steps: int):
+    def __init__(self, sim, out: Path, steps: int, attrs: dict, resumed=None):
         from .output.snapshots import SnapshotRecorder
+        from .output.timeseries import TimeseriesWriter
 
         scene, dt, cycle = sim.scene, sim.dt_s, sim.cycle_s
         self.sim = sim
         out_cfg = scene.output
-        self.sample_every = out_cfg.sample_every_steps or _every(0.0, cycle and cycle / 2000, dt, max(1, steps // 200))
-        self.series = {name: [] for name in COLUMNS}
+        if resumed is None:
+            self.every = {
+                "sample": out_cfg.sample_every_steps or _every(0.0, cycle and cycle / 2000, dt, max(1, steps // 200)),
+                "structure": _every(out_cfg.structure_every_s, cycle and cycle / 64, dt, max(1, steps // 16)),
+                "fields": _every(out_cfg.fields_every_s, cycle and cycle / 16, dt, max(1, steps // 16)),
+                "checkpoint": out_cfg.checkpoint_every_steps or _every(0.0, cycle and cycle / 16, dt, 10000)}
+        else:  # the interrupted run's: the fallbacks above depend on --steps, which a resume may change
+            self.every = {k: int(resumed.scalars[f"every_{k}"]) for k in EVENTS}
+        after_s = None if resumed is None else resumed.scalars["time_s"]
+        path = out / "timeseries.h5"
+        self.series = (TimeseriesWriter(path, list(COLUMNS), attrs) if resumed is None
+                       else TimeseriesWriter.resume(path, resumed.step))
         self.max_speed_cm_s = 0.0
         self.structure = self.leaflets = None
         model = sim.model
@@ -118,10 +147,8 @@ class Recorder:
             thickness_cm = scene.valve.thickness_um * 1e-4 if scene.valve is not None else 0.0
             volume = leaflet_tissue_volume_cm3(model, thickness_cm) if thickness_cm > 0 else 0.0
             self.point_mass_g = scene.fluid.density_g_cm3 * volume / max(1, len(self.leaflets))
-            self.structure_every = _every(out_cfg.structure_every_s, cycle and cycle / 64, dt, max(1, steps // 16))
             self.structure = SnapshotRecorder(out / "structure.h5", {"positions_cm": (len(self.leaflets), 3)}, "f8",
-                                              {"point_index": self.leaflets}, attrs)
-        self.fields_every = _every(out_cfg.fields_every_s, cycle and cycle / 16, dt, max(1, steps // 16))
+                                              {"point_index": self.leaflets}, attrs, resume_after=after_s)
         self.fields_from_step = int(round(out_cfg.fields_from_s / dt))
         grid = sim.fluid.grid
         shapes = {"u_cm_s": grid.face_shape(0), "v_cm_s": grid.face_shape(1), "w_cm_s": grid.face_shape(2),
@@ -129,37 +156,54 @@ class Recorder:
         if sim.integrator is not None:
             shapes["points_cm"] = (sim.structure.n_points, 3)
         self.fields = SnapshotRecorder(out / "fields.h5", shapes, "f4", None,
-                                       {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm, "cells": grid.shape})
+                                       {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm, "cells": grid.shape},
+                                       resume_after=after_s)
 
     def after_step(self, n: int, record, speed: float | None) -> bool:
         """Record what is due at step n; True when a time-series row was written."""
         sim = self.sim
         if speed is not None:
             self.max_speed_cm_s = speed
-        if self.structure is not None and n % self.structure_every == 0:
+        if self.structure is not None and n % self.every["structure"] == 0:
             self.structure.add(sim.time_s, positions_cm=sim.positions_numpy()[self.leaflets])
-        if n % self.fields_every == 0 and n >= self.fields_from_step:
+        if n % self.every["fields"] == 0 and n >= self.fields_from_step:
             self.fields.add(sim.time_s, **sim.state_arrays())
-        if n % self.sample_every:
+        if n % self.every["sample"]:
             return False
         kinetic = 0.0
         if self.leaflets is not None:
             u = sim.point_velocities_numpy()[self.leaflets]
             kinetic = 0.5 * self.point_mass_g * float(np.sum(u * u))
-        row = (sim.time_s, dyn_cm2_to_mmhg(record.p_v_dyn_cm2), dyn_cm2_to_mmhg(record.p_ao_dyn_cm2),
+        row = (n, sim.time_s, dyn_cm2_to_mmhg(record.p_v_dyn_cm2), dyn_cm2_to_mmhg(record.p_ao_dyn_cm2),
                record.q_inlet_ml_s, record.q_valve_ml_s, record.q_outlet_ml_s, record.cg_iterations,
                self.max_speed_cm_s, kinetic)
-        for name, value in zip(COLUMNS, row):
-            self.series[name].append(value)
+        self.series.append(dict(zip(COLUMNS, row)))
         return True
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(values, dtype=np.float64) for name, values in self.series.items()}
+    def state(self) -> dict[str, int]:
+        """What a checkpoint keeps of the recorder (the files hold the rest; flush them first)."""
+        return {f"every_{k}": v for k, v in self.every.items()}
 
-    def close(self) -> None:
+    def flush(self) -> None:
+        """Every row so far to the file (the snapshots are flushed as they are added): a checkpoint
+        written after this never points past what the files hold."""
+        self.series.flush()
+
+    def close(self, stopped: str | None = None) -> None:
+        """Flush and close the files; ``stopped`` (e.g. "unstable", "SIGTERM") says how the run ended."""
+        if stopped:
+            self.series.set_attrs({"stopped": stopped})
+        self.series.close()
         for recorder in (self.structure, self.fields):
             if recorder is not None:
                 recorder.close()
+
+    def read_series(self) -> dict[str, np.ndarray]:
+        """The whole time series as written (after ``close``), the rows of a run resumed from included."""
+        import h5py
+
+        with h5py.File(self.series.path, "r") as f:
+            return {name: f[name][()] for name in f.attrs["columns"]}
 
 
 def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
@@ -186,81 +230,165 @@ def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    args = _parse(argv)
-    scene = load_scene(args.config)
-    scene.require("grid", "fluid", "time", command="zfwarp.simulate")
-    from tqdm import tqdm
+def _resume_point(args, scene: Scene):
+    """The checkpoint ``--resume`` continues from (None without it), found before the structure is
+    built, so that a wrong --out fails at once."""
+    if not args.resume:
+        return None
+    from .output.checkpoint import load_latest_checkpoint
 
-    from .device import device_description, resolve_device
-    from .output import prepare_output_dir, write_json, write_state, write_timeseries
+    return load_latest_checkpoint(args.out, scene.hash, require=True)
+
+
+def _start(args, scene: Scene, device: str, resumed):
+    """The simulation at its first step (the checkpoint's state when resumed), the output directory
+    and the number of steps; the structure's source for the header."""
+    from .output import prepare_output_dir
     from .simulation import Simulation
-    from .stability import StabilityMonitor
 
-    device = resolve_device(args.device)
-    model, model_source = load_structure(scene)
+    model, model_source = load_structure(scene, args.out / "model.h5" if resumed else None)
     sim = Simulation(scene, device, model)
-    dt = sim.dt_s
-    if dt > sim.fluid.max_stable_dt():
-        raise ConfigError(f"{scene.source} [time] dt_s = {dt:g}: above the explicit viscous limit "
+    if sim.dt_s > sim.fluid.max_stable_dt():
+        raise ConfigError(f"{scene.source} [time] dt_s = {sim.dt_s:g}: above the explicit viscous limit "
                           f"h^2 / (6 nu) = {sim.fluid.max_stable_dt():.3g} s")
     steps = args.steps or sim.steps_for(sim.end_time_s(args.cycles))
-    out = prepare_output_dir(args.out, scene.name, args.overwrite)  # once the inputs are known to be good
-    if model is not None and not (scene.ib.model_file):
-        from .valve.model import save_h5
+    if resumed is None:
+        out = prepare_output_dir(args.out, scene.name, args.overwrite)  # once the inputs are known to be good
+        if model is not None and not scene.ib.model_file:
+            from .valve.model import save_h5
 
-        save_h5(model, out / "model.h5")
-    if sim.waveform is not None:
-        sim.waveform.write(out / "inlet_waveform_coefficients.txt")
-    recorder = Recorder(sim, out, steps)
-    monitor = StabilityMonitor.from_config(scene.stability)
-    last_good = {"step": 0, "time_s": 0.0, "fields": sim.state_arrays()}
-    start_points = sim.positions_numpy()
-    print(_header(scene, sim, steps, device, model_source), flush=True)
-
-    started = time.perf_counter()
-    bar = tqdm(total=steps, unit="step", disable=args.no_progress, dynamic_ncols=True)
+            save_h5(model, out / "model.h5")
+        if sim.waveform is not None:
+            sim.waveform.write(out / "inlet_waveform_coefficients.txt")
+        return sim, out, steps, model_source
+    if resumed.step > steps:
+        raise ConfigError(f"--resume: {resumed.path} is at step {resumed.step}, past this run's {steps} steps; "
+                          "pass --steps or --cycles to run at least that far")
     try:
-        for n in range(1, steps + 1):
-            try:
-                record = sim.step()
-            except SolverError as err:
-                raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
-            speed = None
-            if n % recorder.sample_every == 0 or monitor.due(n) or n == steps:
-                speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
-                                      None if sim.integrator is None else sim.integrator.positions)
-                last_good = {"step": n, "time_s": sim.time_s, "fields": sim.state_arrays()}
-            if recorder.after_step(n, record, speed):
-                bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
-                                    f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
-                                    f"Q={record.q_valve_ml_s / ML_PER_UL:.3g} ul/s")
-            bar.update(1)
+        sim.load_state_dict({**resumed.arrays, **resumed.scalars})
+    except ValueError as err:
+        raise ConfigError(f"--resume: {resumed.path}: {err}; expected a checkpoint of this scene's run") from None
+    return sim, args.out, steps, model_source
+
+
+def _series_attrs(scene: Scene, sim) -> dict:
+    attrs = {"scene": scene.name, "scene_hash": scene.hash, "scene_config": as_dict(scene),
+             "density_g_cm3": scene.fluid.density_g_cm3, "viscosity_poise": scene.fluid.viscosity_poise}
+    if sim.cycle_s is not None:
+        attrs["cycle_s"] = sim.cycle_s
+    if sim.annulus_radius_cm is not None:
+        attrs["tube_radius_cm"] = sim.annulus_radius_cm
+    return attrs
+
+
+class Checkpointer:
+    """Writes the run's checkpoints: the simulation's state, the recorder's cadences, the wall time
+    and the steps resumed from so far (a resumed run adds its own time to the earlier parts')."""
+
+    def __init__(self, sim, recorder: Recorder, out: Path, resumed):
+        self.sim, self.recorder, self.out = sim, recorder, out
+        self.wall_before_s = resumed.scalars["wall_time_s"] if resumed else 0.0
+        self.resumed_from = [*resumed.arrays["resumed_from"].tolist(), resumed.step] if resumed else []
+        self.started = time.perf_counter()
+
+    def wall_time_s(self) -> float:
+        """Seconds in the time loop over all parts of the run (steps lost to a kill, done twice, count
+        once: the time after the last checkpoint of a killed part is not known)."""
+        return self.wall_before_s + time.perf_counter() - self.started
+
+    def write(self, step: int) -> Path:
+        from .output.checkpoint import write_checkpoint
+
+        self.recorder.flush()
+        state = {**self.sim.state_dict(), **self.recorder.state(), "wall_time_s": self.wall_time_s(),
+                 "resumed_from": np.asarray(self.resumed_from, dtype=np.int64)}
+        arrays = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
+        scalars = {k: v for k, v in state.items() if k not in arrays}
+        scene = self.sim.scene
+        return write_checkpoint(self.out, step, arrays, scalars, scene_hash=scene.hash,
+                                keep=scene.output.checkpoint_keep)
+
+
+def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, progress: bool) -> None:
+    """Steps from the simulation's step count to ``steps``: checks, records, checkpoints, and the
+    answer to SIGINT/SIGTERM (a checkpoint after the step, then Interrupted)."""
+    from tqdm import tqdm
+
+    from .output import write_state
+    from .output.signals import StopRequest
+    from .stability import StabilityMonitor
+
+    scene, dt, out = sim.scene, sim.dt_s, checkpointer.out
+    monitor = StabilityMonitor.from_config(scene.stability)
+    first = sim.step_count + 1
+    last_good = {"step": first - 1, "time_s": sim.time_s, "fields": sim.state_arrays()}
+    bar = tqdm(total=steps, initial=first - 1, unit="step", disable=not progress, dynamic_ncols=True)
+    stopped = None
+    try:
+        with StopRequest() as stop:
+            for n in range(first, steps + 1):
+                try:
+                    record = sim.step()
+                except SolverError as err:
+                    raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
+                speed = None
+                if n % recorder.every["sample"] == 0 or monitor.due(n) or n == steps:
+                    speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
+                                          None if sim.integrator is None else sim.integrator.positions)
+                    last_good = {"step": n, "time_s": sim.time_s, "fields": sim.state_arrays()}
+                if recorder.after_step(n, record, speed):
+                    bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
+                                        f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
+                                        f"Q={record.q_valve_ml_s / ML_PER_UL:.3g} ul/s")
+                bar.update(1)
+                if n % recorder.every["checkpoint"] == 0 or n == steps or stop.requested:
+                    path = checkpointer.write(n)
+                if stop.requested:
+                    stopped = signal.Signals(stop.signal).name
+                    raise stop.error(f"at step {n}, t = {sim.time_s:.6g} s; wrote {path}: continue with --resume")
     except InstabilityError:
-        bar.close()
-        recorder.close()
-        # what was computed up to the last good check is kept, and nothing after it
-        series = {k: v[:_rows_up_to(recorder.series["t_s"], last_good["time_s"])] for k, v in recorder.series.items()}
-        write_timeseries(out / "timeseries.h5", series, {"scene": scene.name, "stopped": "unstable"})
+        stopped = "unstable"
+        # what was computed up to the last good check is kept (every time-series row is at a check)
         write_state(out / "last_good_state.h5", last_good["fields"],
                     {"step": last_good["step"], "time_s": last_good["time_s"], "scene_hash": scene.hash})
         print(f"wrote the last good state (step {last_good['step']}) to {out}/last_good_state.h5 and the time "
               f"series up to it to {out}/timeseries.h5", file=sys.stderr)
         raise
-    bar.close()
-    recorder.close()
-    wall = time.perf_counter() - started
+    finally:
+        bar.close()
+        recorder.close(stopped)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    scene = load_scene(args.config)
+    scene.require("grid", "fluid", "time", command="zfwarp.simulate")
+    from .device import device_description, resolve_device
+    from .output import write_json
+
+    resumed = _resume_point(args, scene)
+    device = resolve_device(args.device)
+    sim, out, steps, model_source = _start(args, scene, device, resumed)
+    recorder = Recorder(sim, out, steps, _series_attrs(scene, sim), resumed)
+    checkpointer = Checkpointer(sim, recorder, out, resumed)
+    print(_header(scene, sim, steps, device, model_source), flush=True)
+    if resumed is not None:
+        print(f"resumed from {resumed.path} (step {resumed.step}, t = {sim.time_s:.6g} s)", flush=True)
+    _time_loop(sim, recorder, checkpointer, steps, not args.no_progress)
+    wall = checkpointer.wall_time_s()
 
     iterations = sim.fluid.poisson.iterations
     summary = {
         "scene": scene.name, "scene_hash": scene.hash, "scene_file": str(scene.source), "zfwarp": __version__,
         "device": device_description(device), "precision": scene.precision, "cells": list(sim.fluid.grid.shape),
-        "h_cm": sim.fluid.grid.h_cm, "dt_s": dt, "steps": steps, "time_s": sim.time_s, "wall_time_s": wall,
+        "h_cm": sim.fluid.grid.h_cm, "dt_s": sim.dt_s, "steps": steps, "time_s": sim.time_s, "wall_time_s": wall,
         "ms_per_step": 1e3 * wall / steps, "cg_iterations_mean": float(np.mean(iterations)),
         "cg_iterations_max": int(np.max(iterations)), "q_outlet_ul_s": sim.last.q_outlet_ml_s / ML_PER_UL,
     }
+    if checkpointer.resumed_from:
+        summary["resumed_from_steps"] = checkpointer.resumed_from
     if sim.integrator is not None:
-        moved = np.linalg.norm(sim.positions_numpy() - start_points, axis=1)
+        moved = np.linalg.norm(sim.positions_numpy() - sim.model.points_cm, axis=1)
         summary.update({"structure_points": int(moved.size), "delta": scene.ib.delta, "scheme": scene.ib.scheme,
                         "max_point_displacement_um": float(moved.max() * 1e4),
                         "model_file": scene.ib.model_file or str(out / "model.h5")})
@@ -268,15 +396,7 @@ def main(argv=None) -> int:
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL
         summary["q_relative_error"] = summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] - 1.0
-    attrs = {"scene": scene.name, "scene_config": as_dict(scene), "density_g_cm3": scene.fluid.density_g_cm3,
-             "viscosity_poise": scene.fluid.viscosity_poise}
-    if sim.cycle_s is not None:
-        attrs["cycle_s"] = sim.cycle_s
-    if sim.annulus_radius_cm is not None:
-        attrs["tube_radius_cm"] = sim.annulus_radius_cm
-    series = recorder.arrays()
-    write_timeseries(out / "timeseries.h5", series, attrs)
-    comparison = _valve_summary(sim, series, out, summary)
+    comparison = _valve_summary(sim, recorder.read_series(), out, summary)
     write_json(out / "summary.json", summary)
 
     print(f"outlet flow Q = {summary['q_outlet_ul_s']:.6g} ul/s at t = {sim.time_s * 1e3:.4g} ms")
@@ -292,10 +412,6 @@ def main(argv=None) -> int:
             print(line)
     print(f"wrote {out}/")
     return 0
-
-
-def _rows_up_to(times: list, t_s: float) -> int:
-    return int(np.searchsorted(np.asarray(times), t_s, side="right"))
 
 
 def _valve_summary(sim, series: dict, out: Path, summary: dict) -> str:

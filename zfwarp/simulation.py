@@ -12,6 +12,7 @@ One step t_n -> t_n + dt:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -205,3 +206,47 @@ class Simulation:
         if self.integrator is not None:
             state["points_cm"] = self.integrator.positions_numpy()
         return state
+
+    # -- checkpoints --------------------------------------------------------------------------------
+    def _device_state(self) -> dict[str, wp.array]:
+        arrays = {f"fluid_{k}": a for k, a in self.fluid.checkpoint_arrays().items()}
+        if self.integrator is not None:
+            arrays.update({f"ib_{k}": a for k, a in self.integrator.checkpoint_arrays().items()})
+        return arrays
+
+    def state_dict(self) -> dict:
+        """Everything a step reads and the run's summary aggregates: host arrays in the run's own
+        precision and Python numbers. ``load_state_dict`` puts it back, after which the run goes on
+        bit for bit as if never stopped (on the CPU; docs/checkpoints.md)."""
+        fluid, poisson = self.fluid.state, self.fluid.poisson
+        state = {name: a.numpy() for name, a in self._device_state().items()}
+        state.update(time_s=fluid.time_s, step=fluid.step, poisson_solves=poisson.solves,
+                     cg_iterations=np.asarray(poisson.iterations, dtype=np.int64),
+                     cg_residuals=np.asarray(poisson.residuals, dtype=np.float64))
+        state.update({f"outlet_{k}": v for k, v in self.outlet.state_dict().items()})
+        state.update({f"last_{k}": v for k, v in dataclasses.asdict(self.last).items()})
+        if self.integrator is not None:
+            state["ib_time_s"] = self.integrator.time_s
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict()`` into this simulation's arrays (on the device, in place); a state of
+        another shape or precision, or with a key missing, is a ValueError naming it."""
+        missing = sorted(set(self.state_dict()) - set(state))
+        if missing:
+            raise ValueError(f"no {', '.join(missing)} in the saved state")
+        for name, array in self._device_state().items():
+            mine, saved = array.numpy(), np.asarray(state[name])
+            if saved.shape != mine.shape or saved.dtype != mine.dtype:
+                raise ValueError(f"{name} is {saved.dtype} of shape {saved.shape}; this run has {mine.dtype} of "
+                                 f"shape {mine.shape}")
+            array.assign(saved)
+        fluid, poisson = self.fluid.state, self.fluid.poisson
+        fluid.time_s, fluid.step = float(state["time_s"]), int(state["step"])
+        poisson.solves = int(state["poisson_solves"])
+        poisson.iterations = [int(n) for n in state["cg_iterations"]]
+        poisson.residuals = [float(r) for r in state["cg_residuals"]]
+        self.outlet.load_state_dict({k[len("outlet_"):]: v for k, v in state.items() if k.startswith("outlet_")})
+        self.last = StepRecord(**{f.name: state[f"last_{f.name}"] for f in dataclasses.fields(StepRecord)})
+        if self.integrator is not None:
+            self.integrator.time_s = float(state["ib_time_s"])

@@ -164,6 +164,7 @@ def load_latest_checkpoint(directory: Path, scene_hash: str, *, require: bool = 
         return checkpoint
     if require:
         what = f"none of its {len(found)} checkpoint files is readable" if found else "no checkpoint_*.h5 files"
-        raise ConfigError(f"--resume {directory}: {what}; expected a checkpoint written by --checkpoint-every")
+        raise ConfigError(f"--resume {directory}: {what}; expected the directory of a run of this scene (it writes "
+                          "checkpoints every [output] checkpoint_every_steps)")
     return None
 

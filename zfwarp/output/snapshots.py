@@ -12,16 +12,23 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
+from . import error_reason
+
 
 class SnapshotRecorder:
     """Datasets ``t_s`` (s,) and one (s, *shape) dataset per named array; constant arrays and
-    attributes are written once."""
+    attributes are written once. ``resume_after`` (a resumed run): reopen the file and drop the
+    snapshots after that time, which the run computes again."""
 
     def __init__(self, path: Path, shapes: dict[str, tuple], dtype, constants: dict | None = None,
-                 attrs: dict | None = None):
+                 attrs: dict | None = None, *, resume_after: float | None = None):
         import h5py
 
         self.path = Path(path)
+        if resume_after is not None:
+            self._reopen(shapes, resume_after)
+            return
         self._file = h5py.File(self.path, "w")
         self._t = self._file.create_dataset("t_s", shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
         self._data = {name: self._file.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
@@ -31,6 +38,26 @@ class SnapshotRecorder:
             self._file.create_dataset(name, data=value)
         for key, value in (attrs or {}).items():
             self._file.attrs[key] = value
+
+    def _reopen(self, shapes: dict[str, tuple], after: float) -> None:
+        import h5py
+
+        try:
+            self._file = h5py.File(self.path, "r+")
+            self._t = self._file["t_s"]
+            self._data = {name: self._file[name] for name in shapes}
+        except (OSError, KeyError) as err:
+            raise ConfigError(f"--resume: {self.path} cannot be read ({error_reason(err)}); expected the snapshots "
+                              "the interrupted run wrote (move it away to resume without them)") from None
+        for name, dataset in self._data.items():
+            if dataset.shape[1:] != tuple(shapes[name]):
+                raise ConfigError(f"--resume: {self.path} {name} has snapshots of shape {dataset.shape[1:]}, this run "
+                                  f"writes {tuple(shapes[name])}")
+        # a kill inside add() can leave t_s one longer than the arrays
+        kept = min(int(np.searchsorted(self._t[()], after, side="right")), *(d.shape[0] for d in self._data.values()))
+        for dataset in (self._t, *self._data.values()):
+            dataset.resize((kept, *dataset.shape[1:]))
+        self._file.flush()
 
     def add(self, t_s: float, **arrays: np.ndarray) -> None:
         s = self._t.shape[0]

@@ -58,7 +58,8 @@ class TimeseriesWriter:
             with h5py.File(path, "r") as f:
                 columns = list(f.attrs["columns"])
                 data = {name: f[name][()] for name in columns}
-                attrs = {k: v for k, v in f.attrs.items() if k != "columns"}
+                # "stopped" said how the interrupted run ended; the resumed one goes on
+                attrs = {k: v for k, v in f.attrs.items() if k not in ("columns", "stopped")}
         except (OSError, KeyError) as err:
             raise ConfigError(f"--resume: the time series {path} cannot be read ({error_reason(err)}); expected "
                               "the file the interrupted run wrote (move it away to resume without its rows)") from None
