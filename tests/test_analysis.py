@@ -91,6 +91,15 @@ def test_systole_may_start_before_the_cycle_does():
     assert got["gradient_mean_mmhg"] == pytest.approx(want["gradient_mean_mmhg"], rel=dt / (B - S))
 
 
+def test_a_series_that_starts_in_systole_starts_its_systole_there():
+    """A run's first cycle: the outlet starts at P_V, so P_V - P_Ao is positive from the first sample."""
+    dt, shift = T / 3200.3, S + 0.002                      # the series begins 2 ms into systole
+    t = np.arange(0, 3202) * dt
+    got = cycle_metrics({**waveforms(t + T + shift), "t_s": t}, T, R, RHO, MU, cycle=0)
+    assert got["systole_start_s"] == pytest.approx(0.0, abs=1e-12)
+    assert got["forward_volume_nl"] == pytest.approx(exact()["forward_volume_nl"], rel=1e-5)
+
+
 def test_the_papers_flows_give_the_papers_reynolds_numbers():
     # the paper's Re_max, Re_mean (2.30, 1.25) follow from its Q_max, Q_mean (5.25, 2.85 ul/s) and r
     got = metrics(np.arange(1, 6401) * T / 3200.3)

@@ -101,6 +101,8 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
     # systole may begin shortly before the cycle does: look back up to a cycle from the peak
     starts = _crossings(t, dp, upward=True)
     starts = starts[(starts <= t_peak) & (starts > t_peak - cycle_s)]
+    if not starts.size and dp[0] > 0.0 and t[0] > t_peak - cycle_s:
+        starts = t[:1]  # the series starts in systole (a run's first cycle: the outlet starts at P_V)
     if not starts.size:
         raise AnalysisError(f"cycle {number}: P_V - P_Ao does not turn positive in the cycle before the flow "
                             f"peak at t = {t_peak:.6g} s")

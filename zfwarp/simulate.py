@@ -198,13 +198,6 @@ class Recorder:
             if recorder is not None:
                 recorder.close()
 
-    def read_series(self) -> dict[str, np.ndarray]:
-        """The whole time series as written (after ``close``), the rows of a run resumed from included."""
-        import h5py
-
-        with h5py.File(self.series.path, "r") as f:
-            return {name: f[name][()] for name in f.attrs["columns"]}
-
 
 def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
     from .device import device_description
@@ -396,7 +389,12 @@ def main(argv=None) -> int:
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL
         summary["q_relative_error"] = summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] - 1.0
-    comparison = _valve_summary(sim, recorder.read_series(), out, summary)
+    comparison = ""
+    if sim.cycle_s is not None and hasattr(sim.model, "point_kind"):  # a valve driven through cycles
+        from .report import valve_report
+
+        metrics, comparison = valve_report(out, sim.model)
+        summary.update(metrics)
     write_json(out / "summary.json", summary)
 
     print(f"outlet flow Q = {summary['q_outlet_ul_s']:.6g} ul/s at t = {sim.time_s * 1e3:.4g} ms")
@@ -412,33 +410,6 @@ def main(argv=None) -> int:
             print(line)
     print(f"wrote {out}/")
     return 0
-
-
-def _valve_summary(sim, series: dict, out: Path, summary: dict) -> str:
-    """Add the paper's metrics (last complete cycle) and the leaflet mechanics to ``summary``;
-    returns the comparison with the paper, or "" when the run has no valve or no complete cycle."""
-    if sim.cycle_s is None or sim.model is None or not hasattr(sim.model, "point_kind"):
-        return ""
-    if sim.time_s < sim.cycle_s * (1 - 1e-9):
-        summary["metrics"] = f"none: the run ({sim.time_s:.4g} s) is shorter than one cycle ({sim.cycle_s:g} s)"
-        return ""
-    from .analysis import comparison_table, cycle_metrics, leaflet_mechanics, mechanics_means
-    from .output.snapshots import read_snapshots
-
-    scene = sim.scene
-    metrics = cycle_metrics(series, sim.cycle_s, sim.annulus_radius_cm, scene.fluid.density_g_cm3,
-                            scene.fluid.viscosity_poise)
-    summary.update(metrics)
-    saved = read_snapshots(out / "structure.h5", ("point_index", "positions_cm"))
-    positions = sim.positions_numpy()
-    for phase, instant in (("systole", "peak_systole_s"), ("diastole", "diastole_s")):
-        nearest = int(np.argmin(np.abs(saved["t_s"] - metrics[instant])))
-        positions[saved["point_index"]] = saved["positions_cm"][nearest]
-        means = mechanics_means(leaflet_mechanics(sim.model, positions, layer=0))
-        summary[f"mechanics_{phase}"] = {"t_s": float(saved["t_s"][nearest]), **means}
-        if phase == "diastole":  # the paper's table: diastole, layer 1
-            summary.update(means)
-    return comparison_table(summary)
 
 
 def _pictures(out: Path) -> list[str]:

@@ -1,0 +1,44 @@
+"""Copy a run directory, keeping only the snapshots the report and the pictures read, so that a run
+made on a machine without pyvista (the GPU machines) can travel back small:
+
+    python benchmarks/thin_run.py RUN_DIR OUT_DIR
+
+Copies summary.json, timeseries.h5, model.h5 and the inlet coefficients; from structure.h5 and
+fields.h5 it keeps the snapshots nearest peak systole and the diastolic instant of the summary's
+cycle metrics (run python -m zfwarp.report RUN_DIR first).
+"""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+def thin(source: Path, target: Path, instants: list[float]) -> None:
+    with h5py.File(source, "r") as f, h5py.File(target, "w") as g:
+        t = f["t_s"][...]
+        keep = sorted({int(np.argmin(np.abs(t - s))) for s in instants}) if len(t) else []
+        for key, value in f.attrs.items():
+            g.attrs[key] = value
+        for name, data in f.items():
+            g.create_dataset(name, data=data[keep] if data.ndim and data.shape[0] == len(t) and name != "point_index"
+                             else data[...])
+
+
+def main(run_dir: Path, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    instants = [summary[k] for k in ("peak_systole_s", "diastole_s") if summary.get(k) is not None]
+    for name in ("summary.json", "timeseries.h5", "model.h5", "inlet_waveform_coefficients.txt"):
+        if (run_dir / name).is_file():
+            shutil.copy2(run_dir / name, out / name)
+    for name in ("structure.h5", "fields.h5"):
+        if (run_dir / name).is_file():
+            thin(run_dir / name, out / name, instants)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]), Path(sys.argv[2]))
