@@ -43,6 +43,11 @@ def shifted(idx: wp.vec3i, d: int, s: int):
 
 
 @wp.func
+def unit(a: int, d: int):
+    return wp.where(a == d, 1, 0)
+
+
+@wp.func
 def sample(q: wp.array3d(dtype=Any), axis: int, idx: wp.vec3i, n: wp.vec3i):
     """Value of the face component stored in ``q`` (normal ``axis``) at face index ``idx``, with ghosts."""
     sign = type(q[0, 0, 0])(1.0)
@@ -82,18 +87,18 @@ NEAR_SOLID = 2
 
 
 @wp.func
-def is_fluid(flags: wp.array3d(dtype=wp.uint8), idx: wp.vec3i, n: wp.vec3i):
+def is_fluid(flags: wp.array3d(dtype=wp.uint8), i: int, j: int, k: int, n: wp.vec3i):
     """True for a fluid cell; cells outside the box count as fluid (the box walls are handled apart)."""
-    for d in range(3):
-        if idx[d] < 0 or idx[d] >= n[d]:
-            return True
-    return (int(flags[idx[0], idx[1], idx[2]]) & FLUID) != 0
+    if i < 0 or j < 0 or k < 0 or i >= n[0] or j >= n[1] or k >= n[2]:
+        return True
+    return (int(flags[i, j, k]) & FLUID) != 0
 
 
 @wp.func
 def is_solid_face(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
-    """True for an a-face with a solid cell on either side."""
-    return not (is_fluid(flags, idx, n) and is_fluid(flags, shifted(idx, a, -1), n))
+    """True for an a-face with a solid cell on either side (plain integers: it runs for every face)."""
+    i, j, k = idx[0], idx[1], idx[2]
+    return not (is_fluid(flags, i, j, k, n) and is_fluid(flags, i - unit(a, 0), j - unit(a, 1), k - unit(a, 2), n))
 
 
 @wp.func
@@ -110,11 +115,6 @@ def is_open_face(a: int, idx: wp.vec3i, n: wp.vec3i,
     if idx[2] == 0:
         return lumen_lo[idx[0], idx[1]] != 0
     return lumen_hi[idx[0], idx[1]] != 0
-
-
-@wp.func
-def unit(a: int, d: int):
-    return wp.where(a == d, 1, 0)
 
 
 @wp.func
@@ -170,12 +170,12 @@ def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any),
 @wp.func
 def near_solid(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
     """True when a solid cell lies within one cell of either cell of a-face ``idx``."""
-    lo = shifted(idx, a, -1)
+    i, j, k = idx[0], idx[1], idx[2]
     near = 0
     if idx[a] < n[a]:
-        near = near | int(flags[idx[0], idx[1], idx[2]])
+        near = near | int(flags[i, j, k])
     if idx[a] > 0:
-        near = near | int(flags[lo[0], lo[1], lo[2]])
+        near = near | int(flags[i - unit(a, 0), j - unit(a, 1), k - unit(a, 2)])
     return (near & NEAR_SOLID) != 0
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import warp as wp
 
 from .config import option
-from .device import real_types
+from .device import RecordedLaunches, real_types
 from .errors import ConfigError
 from .fluid.solver import FluidSolver
 from .grid import Grid
@@ -115,6 +115,7 @@ class IBStructure:
         self.target_point = arr(body.target_point.astype(np.int32), wp.int32)
         self.target_stiffness = arr(body.target_stiffness_dyn_cm.astype(np_real), self.real)
         self.target_position = arr(np.asarray(body.target_position_cm, dtype=np_real).reshape(-1, 3), self.vec)
+        self.launches = RecordedLaunches(device)
 
     def new_points(self) -> wp.array:
         return wp.zeros(self.n_points, dtype=self.vec, device=self.device)
@@ -123,13 +124,13 @@ class IBStructure:
         """Elastic force (dyn) on every point at ``positions``; returns ``self.forces``."""
         self.forces.zero_()
         if self.link_ends.shape[0]:
-            wp.launch(ibk.link_forces, dim=self.link_ends.shape[0], device=self.device,
-                      inputs=[positions, self.link_ends, self.link_law, self.link_rest, self.link_kappa,
-                              self.link_eta, self.forces])
+            self.launches.launch(ibk.link_forces, self.link_ends.shape[0],
+                                 [positions, self.link_ends, self.link_law, self.link_rest, self.link_kappa,
+                                  self.link_eta, self.forces])
         if self.target_point.shape[0]:
-            wp.launch(ibk.target_forces, dim=self.target_point.shape[0], device=self.device,
-                      inputs=[positions, self.target_point, self.target_stiffness, self.target_position,
-                              self.forces])
+            self.launches.launch(ibk.target_forces, self.target_point.shape[0],
+                                 [positions, self.target_point, self.target_stiffness, self.target_position,
+                                  self.forces])
         return self.forces
 
 
@@ -145,16 +146,17 @@ class IBCoupling:
         self.device = device
         self.origin = wp.vec3d(*grid.origin_cm)
         self.inv_h = wp.float64(1.0 / grid.h_cm)
+        self.launches = RecordedLaunches(device)
 
     def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
         """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
-        wp.launch(ibk.spread, dim=(positions.shape[0], 3), device=self.device,
-                  inputs=[positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
+        self.launches.launch(ibk.spread, (positions.shape[0], 3),
+                             [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
-        wp.launch(ibk.interpolate, dim=(positions.shape[0], 3), device=self.device,
-                  inputs=[positions, self.origin, self.inv_h, self.kernel, *velocity, out])
+        self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
+                             [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
 
 class IBIntegrator:
@@ -195,8 +197,8 @@ class IBIntegrator:
             f.zero_()
         if self.scheme == "midpoint":
             c.interpolate(x, velocity, self._u_old)
-            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device,
-                      inputs=[x, self._u_old, r(0.5 * dt_s), self._half])
+            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), self._half],
+                              a=r(0.5 * dt_s))
             where = self._half
             c.interpolate(where, velocity, self._u_old)
         else:
@@ -205,10 +207,10 @@ class IBIntegrator:
         iterations = fluid.step(dt_s, p_lo_dyn_cm2, p_hi_dyn_cm2)
         c.interpolate(where, velocity, self._u_new)
         if self.scheme == "midpoint":
-            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_old, r(0.5 * dt_s), x])
-            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_new, r(0.5 * dt_s), x])
+            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
+            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
         else:
-            wp.launch(ibk.axpy_points, dim=s.n_points, device=s.device, inputs=[x, self._u_new, r(dt_s), x])
+            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(dt_s), x], a=r(dt_s))
         self.time_s += dt_s
         return iterations
 
