@@ -6,6 +6,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 import warp as wp
 
 from zfwarp.scene import load_scene
@@ -141,3 +142,33 @@ def test_the_default_scene_runs_from_the_command_line(tmp_path, run_module):
     with h5py.File(out / "structure.h5") as f:
         assert f["positions_cm"].shape[1:] == (len(f["point_index"]), 3)
     assert (out / "model.h5").is_file() and (out / "inlet_waveform_coefficients.txt").is_file()
+
+
+def test_fields_become_the_paraview_series_and_report_says_why_there_are_no_metrics(tmp_path, run_module):
+    """fields.h5 -> vtk/ (what python -m zfwarp.pictures does where pyvista is): the series holds
+    every snapshot, with the faces averaged to the cells and the points as they were; a run shorter
+    than a cycle gets no metrics, and says so."""
+    import pyvista as pv
+
+    from zfwarp.output.export import export_vtk
+    from zfwarp.output.vtk import read_pvd
+
+    scene = tmp_path / "scene.toml"
+    scene.write_text((ROOT / "configs" / "zebrafish_small.toml").read_text() + "\n[output]\nfields_every_s = 8e-5\n")
+    out = tmp_path / "run"
+    result = run_module("zfwarp.simulate", "--config", str(scene), "--steps", "20", "--out", str(out),
+                        "--no-progress", "--no-pictures")
+    assert result.returncode == 0, result.stderr
+    assert export_vtk(out) == 2
+    with h5py.File(out / "fields.h5") as f:
+        t, w, points = f["t_s"][:], f["w_cm_s"][1].astype(float), f["points_cm"][1].astype(float)
+    assert [entry[0] for entry in read_pvd(out / "vtk" / "fluid.pvd")] == pytest.approx(list(t))
+    image = pv.read(out / "vtk" / read_pvd(out / "vtk" / "fluid.pvd")[1][1])
+    velocity = image.cell_data["velocity_cm_s"].reshape(20, 20, 40, 3, order="F")
+    np.testing.assert_allclose(velocity[..., 2], 0.5 * (w[..., 1:] + w[..., :-1]), rtol=1e-6, atol=1e-7)
+    lines = pv.read(out / "vtk" / read_pvd(out / "vtk" / "structure.pvd")[1][1])
+    np.testing.assert_allclose(lines.points, points, rtol=1e-6)
+
+    report = run_module("zfwarp.report", str(out))
+    assert report.returncode == 0, report.stderr
+    assert "too few for a cycle" in json.loads((out / "summary.json").read_text())["metrics_error"]
