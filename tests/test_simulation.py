@@ -172,3 +172,11 @@ def test_fields_become_the_paraview_series_and_report_says_why_there_are_no_metr
     report = run_module("zfwarp.report", str(out))
     assert report.returncode == 0, report.stderr
     assert "too few for a cycle" in json.loads((out / "summary.json").read_text())["metrics_error"]
+
+
+def test_a_scene_finds_its_waveform_from_any_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    scene = load_scene(ROOT / "configs" / "zebrafish_small.toml")
+    waveform = scene.inlet.build(scene.source)
+    assert Path(waveform.source) == ROOT / "configs" / "ventricular_pressure_reconstruction.csv"
+    assert waveform.stats_mmhg()["max"] == pytest.approx(2.70, abs=0.01)

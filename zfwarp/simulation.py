@@ -103,7 +103,7 @@ class Simulation:
         grid = self.fluid.grid
         self.waveform = None
         if scene.inlet is not None:
-            self.waveform = scene.inlet.build()
+            self.waveform = scene.inlet.build(scene.source)
             self.inlet = self.waveform
         else:
             self.inlet = ConstantInlet(mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg))
