@@ -68,3 +68,11 @@ def test_a_failed_solve_names_the_stage_and_writes_nothing(tmp_path, run_module)
     one_line_error(result, 1, "loaded solve", "||F||_2", "try")
     assert not out.exists()
     assert not list(tmp_path.glob(".out-*"))
+
+
+def test_parameters_without_an_open_configuration_are_a_one_line_error(tmp_path, run_module):
+    """alpha = 100 dyn is valid input the construction cannot open: the error names the stage."""
+    out = tmp_path / "out"
+    result = run_module("zfwarp.build_valve", "--config", scene(tmp_path, "alpha_dyn = 100.0"), "--out", str(out))
+    one_line_error(result, 1, "open configuration", "free edge", "alpha")
+    assert not out.exists()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
+from ..errors import SolverError
 from .config import ValveConfig
 from .constitutive import LeafletLaw
 from .equilibrium import ExponentialLaw, Network, solve_with_continuation
@@ -53,7 +54,13 @@ def open_guess(cfg: ValveConfig, mesh: LeafletMesh, law: LeafletLaw, x_loaded: n
             return np.vstack([ends[:1], _free_edge_points(ring, columns, cumulative[:, -1], y_max), ends[1:]])
 
         mismatch = lambda y: _polyline_length(edge(y)) - rest.sum()
-        y_max = brentq(mismatch, 1e-3 * cfg.radius_cm, cfg.radius_cm, xtol=1e-14)
+        low, high = 1e-3 * cfg.radius_cm, cfg.radius_cm
+        if mismatch(low) * mismatch(high) > 0:  # no open free edge has its rest length (e.g. alpha far too low)
+            raise SolverError(f"open configuration, leaflet {leaflet + 1}: no free-edge bulge y_max in "
+                              f"[{low:.3g}, {high:.3g}] cm gives the free edge its rest length "
+                              f"{rest.sum() * 1e4:.4g} um; the loaded valve's free edge is too short or too long "
+                              "(check alpha, beta and the a-range)")
+        y_max = brentq(mismatch, low, high, xtol=1e-14)
         points = edge(y_max)
         for _ in range(20):
             points = _respace(points, rest)
