@@ -90,12 +90,10 @@ def coded_diagonal(bits: int):
 
 
 @wp.func
-def coded_inverse_diagonal(bits: int):
-    """1 / diagonal, and 0 for a cell without unknown (a solid cell): the Jacobi preconditioner."""
-    count = coded_diagonal(bits)
-    if count == 0:
-        return wp.float64(0.0)
-    return wp.float64(1.0) / wp.float64(count)
+def jacobi_divisor(bits: int):
+    """The diagonal, as the Jacobi preconditioner divides by it; 1 for a solid cell (diagonal 0),
+    whose residual is always 0, so that it stays 0 without a branch or a float64 division."""
+    return wp.max(coded_diagonal(bits), 1)
 
 
 @wp.func
@@ -149,7 +147,7 @@ def cg_start(
         if c < loop.size:
             bits = int(loop.code[c])
             rc = b[c] - coded_stencil(x, c, bits, loop)
-            zc = rc * type(rc)(coded_inverse_diagonal(bits))
+            zc = rc / type(rc)(jacobi_divisor(bits))
             r[c] = rc
             p[c] = zc
             rz += wp.float64(rc) * wp.float64(zc)
@@ -209,7 +207,7 @@ def cg_update(
             r[c] = rc
             rr_c = wp.float64(rc) * wp.float64(rc)
             rr += rr_c
-            rz += rr_c * coded_inverse_diagonal(int(loop.code[c]))
+            rz += rr_c / wp.float64(jacobi_divisor(int(loop.code[c])))
     block_add(s, RZ_NEW, rz)
     block_add(s, RR, rr)
 
@@ -233,7 +231,7 @@ def cg_direction(
         c = t + it * loop.threads
         if c < loop.size:
             rc = r[c]
-            p[c] = rc * type(rc)(coded_inverse_diagonal(int(loop.code[c]))) + type(rc)(beta) * p[c]
+            p[c] = rc / type(rc)(jacobi_divisor(int(loop.code[c]))) + type(rc)(beta) * p[c]
 
 
 declare_real_overloads(pressure_apply, cg_start, cg_apply, cg_update, cg_direction)

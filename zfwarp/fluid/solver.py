@@ -20,6 +20,7 @@ from ..device import real_types
 from ..errors import ConfigError
 from ..grid import Grid
 from ..kernels import mac
+from ..kernels.mac import FLUID
 from .boundary import FluidBoundary
 from .poisson import PressureSolver
 
@@ -53,7 +54,12 @@ class FluidSolver:
         self.n = wp.vec3i(*grid.shape)
         self.lumen_lo = wp.array(boundary.lumen_lo.astype(np.int32), dtype=wp.int32, device=device)
         self.lumen_hi = wp.array(boundary.lumen_hi.astype(np.int32), dtype=wp.int32, device=device)
-        self.flags = wp.array(boundary.cell_flags(grid.shape), dtype=wp.uint8, device=device)
+        flags = boundary.cell_flags(grid.shape)
+        if boundary.singular and not (flags & FLUID).all():
+            # the singular system's mean is removed over every cell, solid ones included
+            raise ConfigError("solid cells in a box without a lumen (a singular pressure system): not supported; "
+                              "open an inlet or outlet lumen")
+        self.flags = wp.array(flags, dtype=wp.uint8, device=device)
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
