@@ -326,9 +326,10 @@ def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, 
                     raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
                 speed = None
                 if n % recorder.every["sample"] == 0 or monitor.due(n) or n == steps:
-                    speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
-                                          None if sim.integrator is None else sim.integrator.positions)
-                    last_good = {"step": n, "time_s": sim.time_s, "fields": sim.state_arrays()}
+                    fields = sim.state_arrays()  # one host copy: checked, then kept as the last good state
+                    speed = monitor.check(n, sim.time_s, dt, (fields["u_cm_s"], fields["v_cm_s"], fields["w_cm_s"]),
+                                          fields.get("points_cm"))
+                    last_good = {"step": n, "time_s": sim.time_s, "fields": fields}
                 if recorder.after_step(n, record, speed):
                     bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
                                         f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "

@@ -39,12 +39,19 @@ class StabilityMonitor:
         return step % self.every == 0
 
     def check(self, step: int, time_s: float, dt_s: float, velocity, positions=None) -> float:
-        """Raise InstabilityError if the state is bad; return the largest speed (cm/s) otherwise."""
-        speed = max(float(np.abs(q.numpy()).max()) for q in velocity)
-        finite = math.isfinite(speed) and (positions is None or bool(np.isfinite(positions.numpy()).all()))
+        """Raise InstabilityError if the state is bad; return the largest speed (cm/s) otherwise.
+
+        ``velocity`` (the face components) and ``positions`` are device arrays, or host copies a
+        caller already holds (then nothing is copied again)."""
+        speed = max(float(np.abs(_host(q)).max()) for q in velocity)
+        finite = math.isfinite(speed) and (positions is None or bool(np.isfinite(_host(positions)).all()))
         if not finite or speed > self.max_speed_cm_s:
             what = ("the velocity or the point positions are no longer finite" if not finite else
                     f"the largest speed {speed:.3g} cm/s exceeds the bound {self.max_speed_cm_s:.3g} cm/s")
             raise InstabilityError(f"unstable at step {step}, t = {time_s:.6g} s: {what}; the explicit coupling "
                                    f"is past its time-step limit, try dt = {dt_s / 2:.3g} s (half of {dt_s:.3g} s)")
         return speed
+
+
+def _host(array) -> np.ndarray:
+    return array if isinstance(array, np.ndarray) else array.numpy()
