@@ -1,0 +1,205 @@
+"""Calibrating the ventricular-pressure reconstruction against an FSI run, through a 0D surrogate.
+
+    python -m zfwarp.boundary.surrogate RUN_DIR/timeseries.h5 [--out configs/ventricular_pressure_calibrated.csv]
+
+The reconstruction (``reconstruction.py``) was tuned with an ideal-diode valve of resistance R_v =
+4.2e5 dyn s/cm^5 toward Hu et al.'s aortic pressures. The FSI valve is not that diode: it opens
+wider (1.3e5 at peak flow, measured) and its resistance grows as it closes. Driven by the shipped
+curve, the FSI's P_Ao therefore rises to 2.6 mmHg (paper 2.14) and the closing load to 1.6 mmHg.
+
+This module fits a valve law to one FSI run's forward flow,
+
+    Q = dP^2 / (R_0 dP + c),      dP = P_V - P_out > 0,
+
+(resistance R_0 + c / dP: open at large dP, closing at small); after forward flow, a reversed dP
+drives Q = dP / R_close back until the run's closing volume has passed, then Q = 0 (closed). It
+integrates that with the authors'
+RCR outlet and start-up (``rcr.RCROutlet``, the same code the FSI uses) for two cycles. It then
+moves two waveform parameters, the systolic peak ``p_sys_mmhg`` and the end of relaxation
+``t_relax_s`` (how long systole lasts), until the surrogate's second cycle has the paper's P_Ao max
+(2.14 mmHg) and misses its stroke volume (266 nl) and mean P_Ao (1.10 mmHg) by equal relative
+amounts, on opposite sides.
+
+Why not both exactly: in a periodic state the Windkessel's mean pressure is R_d SV / T, so SV =
+266 nl holds only with mean P_wk = 2.119e6 x 266e-6 / 0.32 dyn/cm^2 = 1.32 mmHg, and mean P_Ao
+= 1.40 mmHg (Hu et al.'s 1.39, the value the authors tuned their RCR to). The paper's 1.10 with
+266 nl means its second cycle was still charging the Windkessel; a waveform cannot give both
+in a state that repeats. The other metrics (Q_max, Q_mean, P_Ao min, gradients, mechanics) stay
+the validation, as the issue asks; they come from the FSI run with the calibrated curve, not
+from this surrogate, which lacks the valve's opening dynamics and the fluid's inertia.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis import PAPER_VALUES, cycle_metrics
+from ..cli import run
+from ..errors import ConfigError
+from ..units import DYN_CM2_PER_MMHG
+from . import reconstruction
+from .rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
+
+#: Forward flow below this fraction of the peak is left out of the fit (opening and closing tails).
+FIT_FLOW_FRACTION = 0.05
+#: Tube radius, density and viscosity only enter Re, which the calibration does not use.
+_RE_INPUTS = dict(tube_radius_cm=0.01815, density_g_cm3=1.0, viscosity_poise=0.04)
+
+
+@dataclasses.dataclass(frozen=True)
+class ValveLaw:
+    """Forward: Q = dP^2 / (R_0 dP + c) for dP > 0 (CGS: dyn/cm^2, ml/s). Closing: Q = dP / R_close
+    for dP < 0 until closing_volume_ml has flowed back since the last forward flow; then 0."""
+
+    r0_dyn_s_cm5: float
+    c_dyn2_s_cm7: float
+    closing_resistance_dyn_s_cm5: float
+    closing_volume_ml: float
+
+    def forward_ml_s(self, dp_dyn_cm2):
+        dp = np.maximum(dp_dyn_cm2, 0.0)
+        return dp * dp / (self.r0_dyn_s_cm5 * dp + self.c_dyn2_s_cm7)
+
+
+def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, first_cycle_s: float) -> ValveLaw:
+    """Least squares in Q over the forward flow of the first cycle (first_cycle_s long); the closing
+    volume is the backflow between the end of forward flow and closure, R_close = dP / Q at the
+    backflow's peak."""
+    from scipy.optimize import least_squares
+
+    t, q = np.asarray(t_s, float), np.asarray(q_valve_ml_s, float)
+    dp = (np.asarray(p_v_mmhg, float) - np.asarray(p_ao_mmhg, float)) * DYN_CM2_PER_MMHG
+    first = t < first_cycle_s
+    if not first.any() or q[first].max() <= 0.0:
+        raise ConfigError("the time series has no forward flow in its first cycle: nothing to fit a valve law to")
+    use = first & (q > FIT_FLOW_FRACTION * q[first].max()) & (dp > 0.0)
+    scale = np.array([1e5, 1e7])
+
+    def residual(x):
+        law = ValveLaw(*(x * scale), 1.0, 0.0)
+        return (law.forward_ml_s(dp[use]) - q[use]) * 1e3
+
+    fit = least_squares(residual, [1.0, 1.0], bounds=([1e-3, 0.0], [np.inf, np.inf]))
+    peak = int(np.argmax(np.where(first, q, -np.inf)))
+    after = np.flatnonzero(first & (np.arange(len(t)) > peak) & (q < 0.0))
+    if not after.size:
+        raise ConfigError("the time series' first cycle has no backflow after its peak: the valve never closed")
+    start = after[0]
+    ends = np.flatnonzero(first & (np.arange(len(t)) > start) & (q >= 0.0))
+    end = ends[0] if ends.size else int(np.flatnonzero(first)[-1])
+    back = slice(start, end)
+    volume = float(-np.sum(0.5 * (q[back][1:] + q[back][:-1]) * np.diff(t[back])))
+    lowest = start + int(np.argmin(q[back]))
+    return ValveLaw(*(fit.x * scale), closing_resistance_dyn_s_cm5=float(dp[lowest] / q[lowest]),
+                    closing_volume_ml=volume)
+
+
+def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, rcr: RCRParameters | None = None,
+                  cycles: int = 2, dt_s: float = 5e-5) -> dict:
+    """The 0D run: the smoothed curve drives the valve law into the RCR outlet, with the authors'
+    start-up, explicit in the outlet pressure as in the FSI step (``docs/valve_run.md``)."""
+    rcr = rcr or derive_rcr_parameters(**PAPER_INPUTS)
+    n = int(round(cycles * prm.cycle_s / dt_s))
+    t = np.arange(1, n + 1) * dt_s
+    p_v = reconstruction.smoothed_waveform(prm).pressure_mmhg(t) * DYN_CM2_PER_MMHG
+    p_v_at = dict(zip(np.round(t / dt_s).astype(int).tolist(), p_v.tolist()))
+    first_value = float(reconstruction.smoothed_waveform(prm).pressure_mmhg(np.array([0.0]))[0]) * DYN_CM2_PER_MMHG
+
+    def ventricle(time_s):  # the start-up asks for P_V at t and at t_eq (both on the step grid)
+        return p_v_at.get(int(round(time_s / dt_s)), first_value)
+
+    outlet = RCROutlet(rcr, t_on_s=prm.cycle_s / 4.0, p_ventricle=ventricle)
+    p_out, q = np.empty(n), np.empty(n)
+    returned_ml = law.closing_volume_ml  # closed at rest
+    for i in range(n):
+        p_out[i] = outlet.outlet_pressure_dyn_cm2()
+        dp = p_v[i] - p_out[i]
+        if dp > 0.0:
+            q[i], returned_ml = law.forward_ml_s(dp), 0.0
+        elif returned_ml < law.closing_volume_ml:
+            q[i] = max(dp / law.closing_resistance_dyn_s_cm5, -(law.closing_volume_ml - returned_ml) / dt_s)
+            returned_ml -= q[i] * dt_s
+        else:
+            q[i] = 0.0
+        outlet.advance(dt_s, q[i])
+    return dict(t_s=t, p_v_mmhg=p_v / DYN_CM2_PER_MMHG, p_ao_mmhg=p_out / DYN_CM2_PER_MMHG, q_valve_ml_s=q)
+
+
+def surrogate_metrics(prm, law, rcr=None, cycle: int = 1) -> dict:
+    series = run_surrogate(prm, law, rcr, cycles=cycle + 1)
+    return cycle_metrics(series, prm.cycle_s, cycle=cycle, **_RE_INPUTS)
+
+
+def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None = None, rcr=None):
+    """p_sys and t_relax: P_Ao max = the paper's; SV and mean P_Ao off by equal and opposite fractions."""
+    from scipy.optimize import least_squares
+
+    prm = prm or reconstruction.SHIPPED
+    paper = PAPER_VALUES
+
+    def with_x(x):
+        return dataclasses.replace(prm, p_sys_mmhg=float(x[0]), t_relax_s=float(x[1]))
+
+    def residual(x):
+        m = surrogate_metrics(with_x(x), law, rcr)
+        return [m["stroke_volume_nl"] / paper["stroke_volume_nl"] + m["p_ao_mean_mmhg"] / paper["p_ao_mean_mmhg"] - 2.0,
+                m["p_ao_max_mmhg"] / paper["p_ao_max_mmhg"] - 1.0]
+
+    lower = [prm.p_dia_mmhg + 0.5, prm.t_peak_s + 0.01]
+    sol = least_squares(residual, [prm.p_sys_mmhg, prm.t_relax_s], bounds=(lower, [10.0, prm.cycle_s - 0.05]),
+                        x_scale=[0.1, 0.01], diff_step=1e-3, xtol=1e-8)
+    best = with_x(sol.x)
+    return best, surrogate_metrics(best, law, rcr)
+
+
+def _read_series(path: Path) -> dict:
+    import h5py
+
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such time series (expected a run's timeseries.h5)")
+    with h5py.File(path, "r") as f:
+        missing = [k for k in ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_valve_ml_s") if k not in f]
+        if missing:
+            raise ConfigError(f"{path}: missing {', '.join(missing)}: expected a zfwarp timeseries.h5")
+        return {k: f[k][:] for k in ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_valve_ml_s")}
+
+
+def header_lines(law: ValveLaw, source: str, prm, numbers: dict) -> list[str]:
+    lines = [f"# CALIBRATED against the FSI (zfwarp/boundary/surrogate.py) from {source}:",
+             f"#   valve law fitted to its first cycle: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
+             f"dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
+             f"{law.closing_resistance_dyn_s_cm5:.4g} dyn s/cm^5 for {law.closing_volume_ml * 1e6:.3g} nl",
+             f"#   moved: p_sys_mmhg = {prm.p_sys_mmhg:.5g}, t_relax_s = {prm.t_relax_s:.5g} (the rest as shipped);",
+             "#   surrogate's second cycle (paper in brackets):"]
+    for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s",
+                "gradient_peak_mmhg"):
+        lines.append(f"#     {key} = {numbers[key]:.4g}  [{PAPER_VALUES[key]:g}]")
+    return lines
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m zfwarp.boundary.surrogate", description=__doc__.splitlines()[0])
+    parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (its first cycle is fitted)")
+    parser.add_argument("--cycle-s", type=float, default=reconstruction.SHIPPED.cycle_s)
+    parser.add_argument("--out", type=Path, default=Path("configs/ventricular_pressure_calibrated.csv"))
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    args = parser.parse_args(argv)
+    if args.out.exists() and not args.overwrite:
+        raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
+    series = _read_series(args.timeseries)
+    law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s)
+    prm, numbers = calibrate(law)
+    text = reconstruction.csv_text(prm, reconstruction.evaluate(prm))
+    head = header_lines(law, str(args.timeseries), prm, numbers)
+    args.out.write_text("\n".join(head) + "\n" + text)
+    print(f"wrote {args.out}")
+    print("\n".join(line[1:] for line in head[1:]))
+    return 0
+
+
+if __name__ == "__main__":
+    run(main, "python -m zfwarp.boundary.surrogate")
