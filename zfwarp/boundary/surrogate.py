@@ -188,9 +188,9 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("configs/ventricular_pressure_calibrated.csv"))
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
+    series = _read_series(args.timeseries)
     if args.out.exists() and not args.overwrite:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
-    series = _read_series(args.timeseries)
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s)
     prm, numbers = calibrate(law)
     text = reconstruction.csv_text(prm, reconstruction.evaluate(prm))
