@@ -161,6 +161,169 @@ def spread(
                     wp.atomic_add(f_w, i, j, k, contribution)
 
 
+# Gather spreading. The points are binned into the cells that hold them (cells -BIN_PAD .. n + BIN_PAD - 1
+# along each axis: every cell whose points reach a face of the grid) and sorted by bin, the bin's linear
+# index running fastest along z. A point in cell c reaches, along each axis, only faces c - 2 .. c + 3
+# (every kernel here, both staggerings), so its weights are stored in that window of 6 faces, zeros
+# outside its stencil: the window slot of a face is then its offset from the cell. One thread owns a run
+# of faces (i, j, k0 .. k1 - 1) of one column; it goes up the z-cells, adds the points of each cell of
+# the neighbouring columns into a sliding window of the 6 faces c - 2 .. c + 3 (fixed indices: registers
+# on the GPU), and after cell c face c - 2 has all its points.
+BIN_PAD = wp.constant(3)
+window6 = wp.types.vector(length=6, dtype=wp.float64)
+
+
+@wp.func
+def cell_of(x: Any, axis: int, origin: wp.vec3d, inv_h: wp.float64):
+    """Index of the cell holding x along axis, in float64: the expression of ``face_position``."""
+    return wp.floor((d(x[axis]) - origin[axis]) * inv_h)
+
+
+@wp.func
+def point_bin(x: Any, origin: wp.vec3d, inv_h: wp.float64, bins: wp.vec3i):
+    """Linear bin index of the cell holding x, or bins[0] bins[1] bins[2] (the discard bin) for a point
+    whose support misses the grid (also a non-finite one)."""
+    key = int(0)
+    inside = int(1)
+    for axis in range(3):
+        c = cell_of(x, axis, origin, inv_h)
+        if c >= d(float(-BIN_PAD)) and c < d(float(bins[axis] - BIN_PAD)):
+            key = key * bins[axis] + int(c) + BIN_PAD
+        else:
+            inside = 0
+    if inside == 0:
+        key = bins[0] * bins[1] * bins[2]
+    return key
+
+
+@wp.kernel
+def bin_points(
+    points: wp.array(dtype=Any),
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    bins: wp.vec3i,
+    keys: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    counts: wp.array(dtype=wp.int32),
+):
+    """The sort's (bin, point) pairs and the number of points in each bin; one thread per point."""
+    p = wp.tid()
+    key = point_bin(points[p], origin, inv_h, bins)
+    keys[p] = key
+    order[p] = p
+    wp.atomic_add(counts, key, 1)
+
+
+@wp.func
+def in_window(w: weights5, first: int):
+    """The stencil's weights w placed in the window of faces c - 2 .. c + 3 of the point's cell c, the
+    stencil starting at window slot ``first`` (0 or 1); static indices only."""
+    out = window6()
+    if first == 0:
+        for n in range(5):
+            out[n] = w[n]
+    else:
+        for n in range(5):
+            out[n + 1] = w[n]
+    return out
+
+
+@wp.kernel
+def gather_weights(
+    points: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+    order: wp.array(dtype=wp.int32),
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    kernel: int,
+    weights: wp.array3d(dtype=Any),
+):
+    """For the q-th point in bin order and axis a, in the windows of its cell: the x and y weights and
+    F_a / h^3 times the z weights, the weights of ``point_stencil`` (those of ``spread``); one thread
+    per (q, a). (A discarded point's rows are never read.)"""
+    q, a = wp.tid()
+    p = order[q]
+    x = points[p]
+    start, wx, wy, wz = point_stencil(x, a, origin, inv_h, kernel)
+    value = d(forces[p][a]) * inv_h * inv_h * inv_h
+    ox = in_window(wx, start[0] - (int(cell_of(x, 0, origin, inv_h)) - 2))
+    oy = in_window(wy, start[1] - (int(cell_of(x, 1, origin, inv_h)) - 2))
+    oz = in_window(wz, start[2] - (int(cell_of(x, 2, origin, inv_h)) - 2))
+    for n in range(6):
+        weights[a, q, n] = type(weights[a, q, n])(ox[n])
+        weights[a, q, 6 + n] = type(weights[a, q, n])(oy[n])
+        weights[a, q, 12 + n] = type(weights[a, q, n])(value * oz[n])
+
+
+@wp.func
+def reaching_cells(face: int, along_axis: bool, width: int):
+    """The first and last cell whose points reach face index ``face``: a point reaches it when its
+    fractional face index s lies in [face - width/2, face + width/2), and s is the point's cell
+    coordinate, less 1/2 across the axis (faces sit at half-integers there)."""
+    shift = d(0.5)
+    if along_axis:
+        shift = d(0.0)
+    half = d(0.5) * d(float(width))
+    return wp.vec2i(face + int(wp.floor(shift - half)), face + int(wp.ceil(shift + half)) - 1)
+
+
+@wp.kernel
+def spread_gather(
+    weights: wp.array3d(dtype=Any),
+    offsets: wp.array(dtype=wp.int32),
+    bins: wp.vec3i,
+    kernel: int,
+    faces_per_thread: int,
+    f_u: wp.array3d(dtype=Any),
+    f_v: wp.array3d(dtype=Any),
+    f_w: wp.array3d(dtype=Any),
+):
+    """f += sum_l F_l delta_h(x - X_l) by gathering (no atomics): one thread per run of
+    ``faces_per_thread`` faces (i, j, k0 ..) of one column of a-faces; float64 sums of the weights of
+    ``spread``, in a fixed order."""
+    a, i, j, run = wp.tid()
+    f = f_u
+    if a == 1:
+        f = f_v
+    elif a == 2:
+        f = f_w
+    k0 = run * faces_per_thread
+    if i >= f.shape[0] or j >= f.shape[1] or k0 >= f.shape[2]:
+        return
+    k1 = wp.min(k0 + faces_per_thread, f.shape[2])
+    width = support_of(kernel)
+    cx = reaching_cells(i, a == 0, width)
+    cy = reaching_cells(j, a == 1, width)
+    ny = cy[1] - cy[0] + 1
+    # the neighbouring columns with points in the cells k0 - 3 .. k1 + 1 (at most 6 x 5: bits of an int)
+    occupied = int(0)
+    for x in range(cx[0], cx[1] + 1):
+        for y in range(cy[0], cy[1] + 1):
+            column = ((x + BIN_PAD) * bins[1] + y + BIN_PAD) * bins[2] + BIN_PAD
+            if offsets[column + k0 - 3] != offsets[column + k1 + 2]:
+                occupied = occupied | (1 << ((x - cx[0]) * ny + y - cy[0]))
+    if occupied == 0:
+        return
+    window = window6()
+    for c in range(k0 - 3, k1 + 2):
+        for x in range(cx[0], cx[1] + 1):
+            slot_x = i - x + 2
+            for y in range(cy[0], cy[1] + 1):
+                if (occupied & (1 << ((x - cx[0]) * ny + y - cy[0]))) == 0:
+                    continue
+                cell = ((x + BIN_PAD) * bins[1] + y + BIN_PAD) * bins[2] + BIN_PAD + c
+                slot_y = 6 + j - y + 2
+                for q in range(offsets[cell], offsets[cell + 1]):
+                    wxy = d(weights[a, q, slot_x]) * d(weights[a, q, slot_y])
+                    for n in range(6):
+                        window[n] = window[n] + wxy * d(weights[a, q, 12 + n])
+        if c - 2 >= k0:
+            f[i, j, c - 2] = f[i, j, c - 2] + type(f[i, j, c - 2])(window[0])
+        for n in range(5):
+            window[n] = window[n + 1]
+        window[5] = d(0.0)
+
+
 @wp.kernel
 def interpolate(
     points: wp.array(dtype=Any),
@@ -258,6 +421,12 @@ def _vector_overloads():
     for scalar, vec in ((wp.float32, wp.vec3f), (wp.float64, wp.vec3d)):
         wp.overload(spread, [wp.array(dtype=vec), wp.array(dtype=vec), wp.vec3d, wp.float64, int,
                              wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+        wp.overload(bin_points, [wp.array(dtype=vec), wp.vec3d, wp.float64, wp.vec3i, wp.array(dtype=wp.int32),
+                                 wp.array(dtype=wp.int32), wp.array(dtype=wp.int32)])
+        wp.overload(gather_weights, [wp.array(dtype=vec), wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.vec3d,
+                                     wp.float64, int, wp.array3d(dtype=scalar)])
+        wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.vec3i, int, int,
+                                    wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

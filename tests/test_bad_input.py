@@ -104,6 +104,7 @@ def test_build_valve_full_disk(tmp_path, capsys, monkeypatch):
 @pytest.mark.parametrize("args, words", [
     (["--cells", "8,8"], ["--cells 8,8", "three integers"]),
     (["--repeat", "-2"], ["--repeat -2", "expected"]),
+    (["--points", "600k"], ["--points 600k", "counts >= 1000"]),
     (["--device", "tpu"], ["--device tpu", "'cpu'"]),
 ])
 def test_bench_bad_arguments(run_module, args, words):

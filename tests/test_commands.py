@@ -51,8 +51,23 @@ def test_bench_runs_on_a_small_grid(tmp_path, run_module):
     assert result.returncode == 0, result.stderr
     rows = {r["name"]: r for r in json.loads(path.read_text())["rows"]}
     assert set(rows) >= {"copy", "cg_iteration", "pressure_solve", "fluid_step", "spread_10k_sorted",
-                         "interp_10k_sorted", "forces_10k_sorted"}
+                         "spread_gather_10k_sorted", "interp_10k_sorted", "forces_10k_sorted"}
     assert all(r["ms"] > 0 for r in rows.values())
+
+
+def test_bench_only_ib_times_both_spreadings_without_the_fluid(tmp_path, run_module):
+    import re
+
+    path = tmp_path / "bench.json"
+    result = run_module("zfwarp.bench", "--only", "ib", "--cells", "8,8,16", "--points", "2000", "--repeat", "1",
+                        "--json", str(path))
+    assert result.returncode == 0, result.stderr
+    rows = {r["name"]: r for r in json.loads(path.read_text())["rows"]}
+    assert "cg_iteration" not in rows and "fluid_step" not in rows
+    for order in ("sorted", "shuffled"):
+        assert {f"spread_2k_{order}", f"spread_gather_2k_{order}", f"spread_gather_2k_{order}_prep"} <= set(rows)
+        difference = float(re.search(r"differs from atomic by (\S+)$", rows[f"spread_gather_2k_{order}"]["note"])[1])
+        assert difference < 1e-5  # float32
 
 
 def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_path, run_module):

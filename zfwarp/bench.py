@@ -1,13 +1,14 @@
 """``python -m zfwarp.bench``: kernel microbenchmarks of the fluid step.
 
     python -m zfwarp.bench [--device cpu|cuda] [--cells NX,NY,NZ] [--precision float32|float64]
-                           [--repeat N] [--json FILE]
+                           [--repeat N] [--json FILE] [--only ib] [--points N,N]
 
 Times, after warm-up: a device-to-device copy (the measured bandwidth every other line is compared
 with), one CG iteration, one full pressure solve, and one fluid step, on the paper's fine grid
 (104 x 104 x 256) on CUDA and a 32 x 32 x 64 grid on the CPU by default. For each: milliseconds,
 the bytes it must move at the least, the effective bandwidth (bytes / time) and its fraction of the
-copy bandwidth.
+copy bandwidth. Then the immersed-boundary rows: forces, spreading (atomic and gather) and
+interpolation for --points on a tube lattice; ``--only ib`` times the copy and those alone.
 """
 
 from __future__ import annotations
@@ -39,7 +40,19 @@ def _parse(argv):
     parser.add_argument("--repeat", type=int, default=0, help="timed repetitions (default 50 CUDA, 5 CPU)")
     parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
+    parser.add_argument("--only", choices=("ib",), help="ib: only the copy and the immersed-boundary rows (no "
+                        "fluid solver is built)")
+    parser.add_argument("--points", help="the IB rows' point counts as N,N,... (default 100000,600000 on CUDA, "
+                        "10000 on the CPU)")
     args = parser.parse_args(argv)
+    if args.points:
+        text = args.points
+        try:
+            args.points = tuple(int(n) for n in text.split(","))
+        except ValueError:
+            args.points = ()
+        if not args.points or min(args.points) < 1000:
+            raise ConfigError(f"--points {text}: expected counts >= 1000, e.g. 100000,600000")
     if args.cells:
         try:
             cells = tuple(int(c) for c in args.cells.split(","))
@@ -121,20 +134,37 @@ def tube_lattice(n_points: int, radius_cm: float, z_range_cm, spacing_cm: float)
     return points, np.concatenate(links)
 
 
-def _bench_ib(rows, record, timer, solver, device, precision, repeat, is_cuda):
-    """Link and target forces, spreading and interpolation (IB_5) on the fluid grid, for the
-    paper's count of points (about 600k: valve and tube) and 100k; sorted by cell or shuffled."""
+def _ib_fields(cells, precision: str, device: str):
+    """The grid of ``_bench_scene`` and zero force and velocity face arrays: the IB rows without a
+    fluid solver (``--only ib``)."""
+    import warp as wp
+
+    from .device import real_types
+    from .grid import Grid
+
+    h = 5.0e-4
+    grid = Grid(tuple(cells), h, (-cells[0] * h / 2, -cells[1] * h / 2, 0.0))
+    real, _ = real_types(precision)
+    faces = lambda: [wp.zeros(grid.face_shape(a), dtype=real, device=device) for a in range(3)]  # noqa: E731
+    return grid, faces(), faces()
+
+
+def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, repeat, counts):
+    """Link and target forces, spreading (atomic and gather) and interpolation (IB_5) on the fluid
+    grid, for the paper's count of points (about 600k: valve and tube) and 100k; sorted by cell or
+    shuffled. The gather rows include the binning, the sort and the offsets, rebuilt every call as
+    they are every step; a ``_prep`` row times those alone, and each gather row's note gives its
+    largest difference from the atomic spread, relative to the largest force density."""
     import warp as wp
 
     from .ib import LAW_EXPONENTIAL, IBCoupling, IBStructure, LagrangianBody
 
-    grid = solver.grid
     word = 4 if precision == "float32" else 8
     field_bytes = sum(int(np.prod(grid.face_shape(a))) for a in range(3)) * word
-    counts = (100_000, 600_000) if is_cuda else (10_000,)
     radius = 0.3 * min(grid.extent_cm[:2])
     z_range = (grid.origin_cm[2] + 3 * grid.h_cm, grid.origin_cm[2] + grid.extent_cm[2] - 3 * grid.h_cm)
     coupling = IBCoupling(grid, "IB_5", device)
+    gather = IBCoupling(grid, "IB_5", device, spreading="gather")
     rng = np.random.default_rng(0)
     for count in counts:
         points, links = tube_lattice(count, radius, z_range, 0.5 * grid.h_cm)
@@ -160,18 +190,46 @@ def _bench_ib(rows, record, timer, solver, device, precision, repeat, is_cuda):
                    m * (2 * 4 + 4 + 3 * word + 2 * vec_bytes) + n * (2 * vec_bytes + 4 + word + vec_bytes),
                    f"{m} exponential links and {n} targets, atomic adds")
             f = structure.compute_forces(x)
-            ms = timer(lambda: coupling.spread(x, f, solver.state.force), repeat)
+            ms = timer(lambda: coupling.spread(x, f, force), repeat)
             record(f"spread_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
                    f"IB_5, {n} points x 3 components x 125 atomic adds")
+            ms = timer(lambda: gather.spread(x, f, force), repeat)
+            difference = _gather_difference(coupling, gather, x, f, force)
+            record(f"spread_gather_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
+                   f"IB_5 by gathering, with the bins, sort and offsets; differs from atomic by {difference:.1e}")
+            ms = timer(lambda: gather.prepare_gather(x, f, force), repeat)
+            record(f"spread_gather_{count // 1000}k_{order}_prep", ms, None,
+                   "the gather's bins, radix sort, offsets and weights alone")
+            if count == counts[-1] and order == "shuffled":  # the run length along z, for tuning
+                default = gather.gathering.faces_per_thread
+                for faces in sorted({4, 8, 16, 32, 64, grid.shape[2] + 1} - {default}):
+                    gather.gathering.set_faces_per_thread(faces)
+                    ms = timer(lambda: gather.spread(x, f, force), repeat)
+                    record(f"spread_gather_{count // 1000}k_{order}_run{faces}", ms,
+                           n * 2 * vec_bytes + 2 * field_bytes,
+                           f"as spread_gather_{count // 1000}k_{order}, {faces} faces a thread (default {default})")
+                gather.gathering.set_faces_per_thread(default)
             u = structure.new_points()
-            ms = timer(lambda: coupling.interpolate(x, solver.state.velocity, u), repeat)
+            ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
                    f"IB_5, {n} points x 3 components x 125 reads")
-    if is_cuda:
+    if wp.get_device(device).is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)
         ms = timer(lambda: wp.utils.radix_sort_pairs(keys, values, 600_000), repeat)
         record("sort_600k", ms, 600_000 * 16, "radix sort of (cell, point) pairs: the cost of sorting each step")
+
+
+def _gather_difference(atomic, gather, x, forces, field) -> float:
+    """Largest |gather - atomic| spread of the same points, relative to the largest |atomic|."""
+    results = []
+    for coupling in (atomic, gather):
+        for q in field:
+            q.zero_()
+        coupling.spread(x, forces, field)
+        results.append([q.numpy().astype(np.float64) for q in field])
+    scale = max(np.abs(q).max() for q in results[0])
+    return max(np.abs(g - a).max() for a, g in zip(*results)) / scale
 
 
 def _git_commit() -> str:
@@ -194,7 +252,7 @@ def main(argv=None) -> int:
     args = _parse(argv)
     import warp as wp
 
-    from .device import device_description, resolve_device, real_types
+    from .device import real_types, resolve_device
     from .fluid.solver import FluidSolver
     from .units import mmhg_to_dyn_cm2
 
@@ -218,6 +276,11 @@ def main(argv=None) -> int:
     ms = timer(lambda: wp.copy(dst, src), repeat)
     record("copy", ms, 2 * src.size * word, "device-to-device copy of 8 cell arrays")
     copy_gbs = rows[-1]["gb_s"]
+    ib_counts = args.points or ((100_000, 600_000) if is_cuda else (10_000,))
+    if args.only == "ib":
+        grid, force, velocity = _ib_fields(cells, args.precision, device)
+        _bench_ib(rows, record, timer, grid, force, velocity, device, args.precision, repeat, ib_counts)
+        return _report(args, argv, device, cells, repeat, rows, copy_gbs)
 
     scene = _bench_scene(cells, args.precision)
     solver = FluidSolver.from_scene(scene, device, command="zfwarp.bench")
@@ -271,7 +334,14 @@ def main(argv=None) -> int:
     step_bytes = (8 * face + 4 * n_cells + 2 * face + n_cells + step_iterations * 11 * n_cells) * word
     record("fluid_step", ms, step_bytes, f"duct with disc lumens and damping; {step_iterations:.1f} CG iterations")
 
-    _bench_ib(rows, record, timer, solver, device, args.precision, repeat, is_cuda)
+    _bench_ib(rows, record, timer, solver.grid, solver.state.force, solver.state.velocity, device, args.precision,
+              repeat, ib_counts)
+    return _report(args, argv, device, cells, repeat, rows, copy_gbs)
+
+
+def _report(args, argv, device: str, cells, repeat: int, rows: list, copy_gbs: float) -> int:
+    """Print the table (and write --json); each row's bandwidth is also given as a fraction of the copy's."""
+    from .device import device_description
 
     for row in rows:
         row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs
@@ -281,12 +351,13 @@ def main(argv=None) -> int:
               "command": "python -m zfwarp.bench " + " ".join(sys.argv[1:] if argv is None else argv),
               "rows": rows}
     print(f"zfwarp.bench on {report['device']}, {cells[0]}x{cells[1]}x{cells[2]} cells, {args.precision}")
-    print(f"{'kernel':<16} {'ms':>10} {'MB moved':>10} {'GB/s':>9} {'of copy':>8}  note")
+    width = max(16, *(len(row["name"]) for row in rows))
+    print(f"{'kernel':<{width}} {'ms':>10} {'MB moved':>10} {'GB/s':>9} {'of copy':>8}  note")
     for row in rows:
         mb = "" if row["bytes"] is None else f"{row['bytes'] / 1e6:.1f}"
         gbs = "" if row["gb_s"] is None else f"{row['gb_s']:.1f}"
         frac = "" if row["fraction_of_copy"] is None else f"{row['fraction_of_copy']:.0%}"
-        print(f"{row['name']:<16} {row['ms']:>10.4f} {mb:>10} {gbs:>9} {frac:>8}  {row['note']}")
+        print(f"{row['name']:<{width}} {row['ms']:>10.4f} {mb:>10} {gbs:>9} {frac:>8}  {row['note']}")
     if args.json:
         write_json(args.json, report)
     return 0

@@ -33,6 +33,9 @@ class IBConfig:
                                     "builds the structure from the [valve] and [tube] blocks")
     delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
+    spreading: str = option("atomic", doc="how forces are spread: atomic adds per point, or gathering per face "
+                            "from the points sorted into cells (no atomics; the same weights)",
+                            choices=("atomic", "gather"))
 
 
 def load_body(path: str | Path) -> LagrangianBody:
@@ -135,28 +138,108 @@ class IBStructure:
 
 
 class IBCoupling:
-    """Spreading and interpolation between points and the MAC faces of ``grid``."""
+    """Spreading and interpolation between points and the MAC faces of ``grid``.
 
-    def __init__(self, grid: Grid, kernel: str, device: str):
+    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5) or
+    ``gather`` (the points sorted into cells each call, then one thread per run of faces of a column
+    sums the points that reach them: no float atomics, the same weights, float64 sums)."""
+
+    SPREADING = ("atomic", "gather")
+
+    def __init__(self, grid: Grid, kernel: str, device: str, spreading: str = "atomic"):
         if kernel not in ibk.KERNEL_NAMES:
             raise ConfigError(f"delta kernel {kernel!r}: expected one of {', '.join(ibk.KERNEL_NAMES)}")
+        if spreading not in self.SPREADING:
+            raise ConfigError(f"spreading {spreading!r}: expected one of {', '.join(self.SPREADING)}")
         self.grid = grid
         self.kernel_name = kernel
         self.kernel = ibk.KERNEL_NAMES[kernel]
+        self.spreading = spreading
         self.device = device
         self.origin = wp.vec3d(*grid.origin_cm)
         self.inv_h = wp.float64(1.0 / grid.h_cm)
         self.launches = RecordedLaunches(device)
+        self.gathering = GatherSpreading(grid, self.kernel, device, self.launches) if spreading == "gather" else None
 
     def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
         """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
+        if self.gathering is not None:
+            self.gathering.spread(positions, forces, force_density)
+            return
         self.launches.launch(ibk.spread, (positions.shape[0], 3),
                              [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
+
+    def prepare_gather(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        """The gather's work before its sums (bins, sort, offsets, weights): for timing it alone."""
+        self.gathering.prepare(positions, forces, force_density[0].dtype)
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
+
+
+class GatherSpreading:
+    """Spreading by gathering. Each call: bin the points into the cells that hold them (a padding of
+    ibk.BIN_PAD cells around the grid, so every cell whose points reach a face has a bin), a radix
+    sort of (bin, point), an exclusive scan of the bins' counts into offsets, the points' weights in
+    bin order, and the gather. The bin arrays take 8 bytes a cell (of the grid padded by BIN_PAD), the
+    point arrays 16 bytes and 54 words a point, made on the first call with a new count."""
+
+    # a thread's run of faces along z: on the GPU, enough threads for the card (104 x 104 x 256: 560k)
+    # while the 5 cells below and above the run that each thread also visits stay a small overhead;
+    # on the CPU, whose threads run one after another, the whole column
+    FACES_PER_THREAD_CUDA = 16
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches,
+                 faces_per_thread: int | None = None):
+        self.kernel = kernel
+        self.device = device
+        self.origin = wp.vec3d(*grid.origin_cm)
+        self.inv_h = wp.float64(1.0 / grid.h_cm)
+        self.launches = launches
+        self.bins = wp.vec3i(*(n + 2 * ibk.BIN_PAD for n in grid.shape))
+        n_bins = int(np.prod([n + 2 * ibk.BIN_PAD for n in grid.shape]))
+        self.sort_bits = n_bins.bit_length()  # the keys run to n_bins (the discard bin)
+        self.counts = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
+        self.offsets = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
+        self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
+        self._points = {}
+        if faces_per_thread is None:
+            faces_per_thread = self.FACES_PER_THREAD_CUDA if wp.get_device(device).is_cuda else self._faces[2]
+        self.set_faces_per_thread(faces_per_thread)
+
+    def set_faces_per_thread(self, faces: int) -> None:
+        self.faces_per_thread = int(faces)
+        self.launch_dim = (3, self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
+
+    def _point_arrays(self, n: int, real):
+        key = (n, real)
+        if key not in self._points:
+            self._points[key] = (wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort needs 2n
+                                 wp.zeros(2 * n, dtype=wp.int32, device=self.device),
+                                 wp.zeros((3, n, 18), dtype=real, device=self.device))
+        return self._points[key]
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        if positions.shape[0] == 0:
+            return
+        weights = self.prepare(positions, forces, force_density[0].dtype)
+        self.launches.launch(ibk.spread_gather, self.launch_dim, [weights, self.offsets, self.bins, self.kernel,
+                                                                  self.faces_per_thread, *force_density])
+
+    def prepare(self, positions: wp.array, forces: wp.array, real) -> wp.array:
+        """Bins, sort, offsets and the points' weights in bin order (returned)."""
+        n = positions.shape[0]
+        keys, order, weights = self._point_arrays(n, real)
+        self.counts.zero_()
+        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, keys, order,
+                                                 self.counts])
+        wp.utils.radix_sort_pairs(keys, order, n, end_bit=self.sort_bits)
+        wp.utils.array_scan(self.counts, self.offsets, inclusive=False)
+        self.launches.launch(ibk.gather_weights, (n, 3), [positions, forces, order, self.origin, self.inv_h,
+                                                          self.kernel, weights])
+        return weights
 
 
 class IBIntegrator:

@@ -121,8 +121,8 @@ class Simulation:
                 raise ConfigError(f"{scene.source} [ib]: no structure model given")
             body = model if isinstance(model, LagrangianBody) else LagrangianBody.from_model(model)
             self.structure = IBStructure(body, scene.precision, device)
-            self.integrator = IBIntegrator(self.fluid, self.structure, IBCoupling(grid, scene.ib.delta, device),
-                                           scene.ib.scheme)
+            coupling = IBCoupling(grid, scene.ib.delta, device, scene.ib.spreading)
+            self.integrator = IBIntegrator(self.fluid, self.structure, coupling, scene.ib.scheme)
         self.stepper = self.integrator or self.fluid
 
         self.annulus_radius_cm = (scene.valve.radius_cm if scene.valve is not None else

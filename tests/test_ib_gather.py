@@ -1,0 +1,152 @@
+"""Gather spreading against the atomic reference: the same sums of the same weights, in any order."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from zfwarp.config import ConfigError, parse_section
+from zfwarp.grid import Grid
+from zfwarp.ib import IBConfig, IBCoupling
+
+# odd sizes, so that a mix-up of the axes' bin counts or face shapes shows
+GRID = Grid((9, 7, 11), 1.0e-3, (-4.5e-3, -3.5e-3, 0.0))
+KERNELS = ("IB_4", "IB_5", "BSPLINE_3")
+
+
+def _points(rng, n):
+    """Random points over the grid and 4 cells beyond each wall (where the atomic kernel drops faces
+    and the bins end), and points exactly on face and cell positions, where floor() decides the cell."""
+    cells = np.array(GRID.shape)
+    anywhere = -4 + rng.random((n, 3)) * (cells + 8)
+    on_lattice = rng.integers(-4, cells + 4, (n // 4, 3)) + 0.5 * rng.integers(0, 2, (n // 4, 3))
+    return np.array(GRID.origin_cm) + np.concatenate([anywhere, on_lattice]) * GRID.h_cm
+
+
+def _spread(mode, kernel, precision, points, forces, device, start=None, faces_per_thread=None):
+    real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
+    coupling = IBCoupling(GRID, kernel, device, spreading=mode)
+    if faces_per_thread:
+        coupling.gathering.set_faces_per_thread(faces_per_thread)
+    field = [wp.array(start[a] if start else np.zeros(GRID.face_shape(a)), dtype=real, device=device)
+             for a in range(3)]
+    coupling.spread(wp.array(points, dtype=vec, device=device), wp.array(forces, dtype=vec, device=device), field)
+    return coupling, [f.numpy().astype(np.float64) for f in field]
+
+
+@pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_gather_spread_equals_the_atomic_spread(device, kernel, precision, rtol):
+    rng = np.random.default_rng(21)
+    points = _points(rng, 400)
+    forces = rng.standard_normal(points.shape)
+    # onto a field that already holds a force: both add to it
+    start = [rng.standard_normal(GRID.face_shape(a)) * 1e8 for a in range(3)]
+    _, atomic = _spread("atomic", kernel, precision, points, forces, device, start)
+    _, gather = _spread("gather", kernel, precision, points, forces, device, start)
+    for a in range(3):
+        spread_part = atomic[a] - start[a]
+        assert np.count_nonzero(spread_part) > 0.1 * spread_part.size  # the points reach most faces
+        scale = np.abs(spread_part).max()
+        assert np.abs(gather[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(gather[a] - atomic[a]).max() / scale)
+
+
+@pytest.mark.parametrize("faces_per_thread", [1, 3, 16])
+def test_gather_spread_in_runs_of_faces_equals_the_atomic_spread(device, faces_per_thread):
+    """The GPU's runs of faces along z (the CPU's default is the whole column): a run's first and last
+    faces take points from the cells below and above it."""
+    rng = np.random.default_rng(8)
+    points = _points(rng, 300)
+    forces = rng.standard_normal(points.shape)
+    _, atomic = _spread("atomic", "IB_5", "float64", points, forces, device)
+    _, gather = _spread("gather", "IB_5", "float64", points, forces, device, faces_per_thread=faces_per_thread)
+    for a in range(3):
+        assert np.abs(gather[a] - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
+
+
+def test_gather_resorts_moved_points_each_call(device):
+    """The bins and stencils are rebuilt from the positions of each call (they move every step)."""
+    rng = np.random.default_rng(5)
+    real, vec = wp.float64, wp.vec3d
+    coupling = IBCoupling(GRID, "IB_5", device, spreading="gather")
+    x = wp.zeros(300, dtype=vec, device=device)
+    forces = wp.array(rng.standard_normal((300, 3)), dtype=vec, device=device)
+    field = [wp.zeros(GRID.face_shape(a), dtype=real, device=device) for a in range(3)]
+    for _ in range(2):
+        points = _points(rng, 240)
+        x.assign(points)
+        for f in field:
+            f.zero_()
+        coupling.spread(x, forces, field)
+        _, atomic = _spread("atomic", "IB_5", "float64", points, forces.numpy(), device)
+        for a in range(3):
+            assert np.abs(field[a].numpy() - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_gather_spread_is_the_adjoint_of_interpolation(device, kernel):
+    """<S F, u> h^3 = <F, J u>, with S by gathering and J the interpolation kernel."""
+    rng = np.random.default_rng(3)
+    points = _points(rng, 200)
+    forces = rng.standard_normal(points.shape)
+    coupling, f = _spread("gather", kernel, "float64", points, forces, device)
+    u_np = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
+    U = wp.zeros(len(points), dtype=wp.vec3d, device=device)
+    coupling.interpolate(wp.array(points, dtype=wp.vec3d, device=device),
+                         [wp.array(q, dtype=wp.float64, device=device) for q in u_np], U)
+    lhs = sum(float(np.sum(fa * ua)) for fa, ua in zip(f, u_np)) * GRID.h_cm ** 3
+    rhs = float(np.sum(forces * U.numpy()))
+    assert abs(lhs - rhs) <= 1e-12 * abs(rhs)
+
+
+def test_spreading_option():
+    assert parse_section(IBConfig, {"spreading": "gather"}, "<test>").spreading == "gather"
+    assert parse_section(IBConfig, {}, "<test>").spreading == "atomic"
+    with pytest.raises(ConfigError, match="spreading"):
+        parse_section(IBConfig, {"spreading": "scatter"}, "<test>")
+    with pytest.raises(ConfigError, match="spreading 'scatter'"):
+        IBCoupling(GRID, "IB_5", "cpu", spreading="scatter")
+
+
+def test_a_coupled_run_with_gather_spreading_follows_the_atomic_one(tmp_path):
+    """The scene option reaches the coupling: a stretched ring of linked points pulls the fluid for a
+    few steps; positions and velocities agree to rounding (float64)."""
+    from zfwarp.ib import LAW_LINEAR, LagrangianBody
+    from zfwarp.scene import load_scene
+    from zfwarp.simulation import Simulation
+
+    n = 60
+    theta = 2 * np.pi * np.arange(n) / n
+    points = np.stack([0.01 * np.cos(theta), 0.012 * np.sin(theta), np.full(n, 0.002)], 1)
+    links = np.stack([np.arange(n), np.roll(np.arange(n), -1)], 1)
+    rest = 0.5 * np.linalg.norm(points[links[:, 1]] - points[links[:, 0]], axis=1)
+    body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
+                          np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
+    results = {}
+    for mode in ("atomic", "gather"):
+        path = tmp_path / f"{mode}.toml"
+        path.write_text(f"""
+name = "ring_{mode}"
+precision = "float64"
+[grid]
+cells = [10, 10, 8]
+h_cm = 4.0e-3
+origin_cm = [-0.02, -0.02, -0.014]
+[fluid]
+[time]
+dt_s = 2.0e-6
+end_time_s = 1.0e-5
+[pressure_solver]
+rtol = 1e-12
+[ib]
+spreading = "{mode}"
+""")
+        simulation = Simulation(load_scene(path), "cpu", model=body)
+        assert simulation.integrator.coupling.spreading == mode
+        for _ in range(4):
+            simulation.step()
+        results[mode] = (simulation.positions_numpy(), simulation.point_velocities_numpy())
+    moved = np.abs(results["atomic"][0] - points).max()
+    assert moved > 0
+    assert np.abs(results["gather"][0] - results["atomic"][0]).max() <= 1e-9 * moved
+    speed = np.abs(results["atomic"][1]).max()
+    assert np.abs(results["gather"][1] - results["atomic"][1]).max() <= 1e-9 * speed
