@@ -225,8 +225,11 @@ class GatherSpreading:
         if positions.shape[0] == 0:
             return
         weights = self.prepare(positions, forces, force_density[0].dtype)
+        # the run length is set by name at every launch: two lengths can share a launch size (and so a
+        # recorded launch)
         self.launches.launch(ibk.spread_gather, self.launch_dim, [weights, self.offsets, self.bins, self.kernel,
-                                                                  self.faces_per_thread, *force_density])
+                                                                  self.faces_per_thread, *force_density],
+                             faces_per_thread=self.faces_per_thread)
 
     def prepare(self, positions: wp.array, forces: wp.array, real) -> wp.array:
         """Bins, sort, offsets and the points' weights in bin order (returned)."""
