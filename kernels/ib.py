@@ -274,14 +274,26 @@ def spread_gather(
     bins: wp.vec3i,
     kernel: int,
     faces_per_thread: int,
+    threads: wp.vec3i,
+    y_first: int,
     f_u: wp.array3d(dtype=Any),
     f_v: wp.array3d(dtype=Any),
     f_w: wp.array3d(dtype=Any),
 ):
     """f += sum_l F_l delta_h(x - X_l) by gathering (no atomics): one thread per run of
     ``faces_per_thread`` faces (i, j, k0 ..) of one column of a-faces; float64 sums of the weights of
-    ``spread``, in a fixed order."""
-    a, i, j, run = wp.tid()
+    ``spread``, in a fixed order. ``threads``: the columns along x and y and the runs a column;
+    consecutive threads take the runs of one column (y_first 0: alike work) or the same run of the
+    columns along y (1: they read mostly the same points)."""
+    a, t = wp.tid()
+    if y_first == 0:
+        run = t % threads[2]
+        j = (t / threads[2]) % threads[1]
+        i = t / (threads[2] * threads[1])
+    else:
+        j = t % threads[1]
+        i = (t / threads[1]) % threads[0]
+        run = t / (threads[1] * threads[0])
     f = f_u
     if a == 1:
         f = f_v
@@ -426,7 +438,8 @@ def _vector_overloads():
         wp.overload(gather_weights, [wp.array(dtype=vec), wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.vec3d,
                                      wp.float64, int, wp.array3d(dtype=scalar)])
         wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.vec3i, int, int,
-                                    wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+                                    wp.vec3i, int, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
+                                    wp.array3d(dtype=scalar)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

@@ -26,7 +26,7 @@ def _spread(mode, kernel, precision, points, forces, device, start=None, faces_p
     real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
     coupling = IBCoupling(GRID, kernel, device, spreading=mode)
     if faces_per_thread:
-        coupling.gathering.set_faces_per_thread(faces_per_thread)
+        coupling.gathering.set_faces_per_thread(*faces_per_thread)
     field = [wp.array(start[a] if start else np.zeros(GRID.face_shape(a)), dtype=real, device=device)
              for a in range(3)]
     coupling.spread(wp.array(points, dtype=vec, device=device), wp.array(forces, dtype=vec, device=device), field)
@@ -50,15 +50,16 @@ def test_gather_spread_equals_the_atomic_spread(device, kernel, precision, rtol)
         assert np.abs(gather[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(gather[a] - atomic[a]).max() / scale)
 
 
-@pytest.mark.parametrize("faces_per_thread", [1, 3, 16])
-def test_gather_spread_in_runs_of_faces_equals_the_atomic_spread(device, faces_per_thread):
+@pytest.mark.parametrize("faces_per_thread, y_first", [(1, False), (3, False), (16, False), (3, True)])
+def test_gather_spread_in_runs_of_faces_equals_the_atomic_spread(device, faces_per_thread, y_first):
     """The GPU's runs of faces along z (the CPU's default is the whole column): a run's first and last
-    faces take points from the cells below and above it."""
+    faces take points from the cells below and above it; and either order of the threads."""
     rng = np.random.default_rng(8)
     points = _points(rng, 300)
     forces = rng.standard_normal(points.shape)
     _, atomic = _spread("atomic", "IB_5", "float64", points, forces, device)
-    _, gather = _spread("gather", "IB_5", "float64", points, forces, device, faces_per_thread=faces_per_thread)
+    _, gather = _spread("gather", "IB_5", "float64", points, forces, device, faces_per_thread=(faces_per_thread,
+                                                                                              y_first))
     for a in range(3):
         assert np.abs(gather[a] - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
 

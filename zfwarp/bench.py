@@ -200,15 +200,19 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: gather.prepare_gather(x, f, force), repeat)
             record(f"spread_gather_{count // 1000}k_{order}_prep", ms, None,
                    "the gather's bins, radix sort, offsets and weights alone")
-            if count == counts[-1] and order == "shuffled":  # the run length along z, for tuning
-                default = gather.gathering.faces_per_thread
-                for faces in sorted({4, 8, 16, 32, 64, grid.shape[2] + 1} - {default}):
-                    gather.gathering.set_faces_per_thread(faces)
-                    ms = timer(lambda: gather.spread(x, f, force), repeat)
-                    record(f"spread_gather_{count // 1000}k_{order}_run{faces}", ms,
-                           n * 2 * vec_bytes + 2 * field_bytes,
-                           f"as spread_gather_{count // 1000}k_{order}, {faces} faces a thread (default {default})")
-                gather.gathering.set_faces_per_thread(default)
+            if count == counts[-1] and order == "shuffled":  # the run length along z and the order, for tuning
+                default = (gather.gathering.faces_per_thread, bool(gather.gathering.y_first))
+                for faces in sorted({4, 8, 16, 32, 64, grid.shape[2] + 1}):
+                    for y_first in (False, True):
+                        if (faces, y_first) == default:
+                            continue
+                        gather.gathering.set_faces_per_thread(faces, y_first)
+                        ms = timer(lambda: gather.spread(x, f, force), repeat)
+                        record(f"spread_gather_{count // 1000}k_{order}_run{faces}{'y' if y_first else ''}", ms,
+                               n * 2 * vec_bytes + 2 * field_bytes,
+                               f"as spread_gather_{count // 1000}k_{order}, {faces} faces a thread"
+                               + (", the threads of a run along y next to each other" if y_first else ""))
+                gather.gathering.set_faces_per_thread(*default)
             u = structure.new_points()
             ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,

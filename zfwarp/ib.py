@@ -209,9 +209,13 @@ class GatherSpreading:
             faces_per_thread = self.FACES_PER_THREAD_CUDA if wp.get_device(device).is_cuda else self._faces[2]
         self.set_faces_per_thread(faces_per_thread)
 
-    def set_faces_per_thread(self, faces: int) -> None:
+    def set_faces_per_thread(self, faces: int, y_first: bool = False) -> None:
+        """A thread's run of faces along z, and whether consecutive threads take the same run of the
+        columns along y (True) or the runs of one column (False, the default)."""
         self.faces_per_thread = int(faces)
-        self.launch_dim = (3, self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
+        self.y_first = int(bool(y_first))
+        self.threads = wp.vec3i(self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
+        self.launch_dim = (3, self._faces[0] * self._faces[1] * int(self.threads[2]))
 
     def _point_arrays(self, n: int, real):
         key = (n, real)
@@ -225,11 +229,12 @@ class GatherSpreading:
         if positions.shape[0] == 0:
             return
         weights = self.prepare(positions, forces, force_density[0].dtype)
-        # the run length is set by name at every launch: two lengths can share a launch size (and so a
-        # recorded launch)
-        self.launches.launch(ibk.spread_gather, self.launch_dim, [weights, self.offsets, self.bins, self.kernel,
-                                                                  self.faces_per_thread, *force_density],
-                             faces_per_thread=self.faces_per_thread)
+        # the run length and order are set by name at every launch: two run lengths can share a launch
+        # size (and so a recorded launch)
+        self.launches.launch(ibk.spread_gather, self.launch_dim,
+                             [weights, self.offsets, self.bins, self.kernel, self.faces_per_thread, self.threads,
+                              self.y_first, *force_density],
+                             faces_per_thread=self.faces_per_thread, threads=self.threads, y_first=self.y_first)
 
     def prepare(self, positions: wp.array, forces: wp.array, real) -> wp.array:
         """Bins, sort, offsets and the points' weights in bin order (returned)."""
