@@ -217,14 +217,25 @@ def bin_points(
 @wp.func
 def in_window(w: weights5, first: int):
     """The stencil's weights w placed in the window of faces c - 2 .. c + 3 of the point's cell c, the
-    stencil starting at window slot ``first`` (0 or 1); static indices only."""
+    stencil starting at window slot ``first`` (0 or 1); static indices only.
+
+    first is -1 or 2 only where the stencil's start and the cell were rounded apart: a point within an
+    ulp of a cell boundary, when the compiler fuses (x - origin) / h - 1/2 into one rounding (an FMA)
+    for the stencil but not for the bin. Then the weight that falls outside the window is that of a
+    face at the edge of the support (|r| = 2.5 or 2 less an ulp), zero to rounding, and is dropped."""
     out = window6()
     if first == 0:
         for n in range(5):
             out[n] = w[n]
-    else:
+    elif first == 1:
         for n in range(5):
             out[n + 1] = w[n]
+    elif first < 0:
+        for n in range(4):
+            out[n] = w[n + 1]
+    else:
+        for n in range(4):
+            out[n + 2] = w[n]
     return out
 
 
