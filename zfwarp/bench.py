@@ -9,11 +9,18 @@ with), one CG iteration, one full pressure solve, and one fluid step, on the pap
 the bytes it must move at the least, the effective bandwidth (bytes / time) and its fraction of the
 copy bandwidth. Then the immersed-boundary rows: forces, spreading (atomic and gather) and
 interpolation for --points on a tube lattice; ``--only ib`` times the copy and those alone.
+
+The pressure rows are timed for both preconditioners of the CG, Jacobi and multigrid (``_mg``).
+``--only poisson`` times the copy and those alone, on the bench scene or, with ``--scene FILE``, on
+that scene's grid, lumens, solid cells and rtol (e.g. configs/zebrafish.toml, the paper's fine scene):
+
+    python -m zfwarp.bench --device cuda --only poisson --scene configs/zebrafish.toml
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import subprocess
@@ -40,8 +47,10 @@ def _parse(argv):
     parser.add_argument("--repeat", type=int, default=0, help="timed repetitions (default 50 CUDA, 5 CPU)")
     parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
-    parser.add_argument("--only", choices=("ib",), help="ib: only the copy and the immersed-boundary rows (no "
-                        "fluid solver is built)")
+    parser.add_argument("--only", choices=("ib", "poisson"), help="ib: only the copy and the immersed-boundary rows "
+                        "(no fluid solver is built); poisson: only the copy and the pressure solver rows")
+    parser.add_argument("--scene", type=Path, help="with --only poisson: the pressure system of this scene file "
+                        "(its grid, lumens, solid cells, rtol) instead of the bench scene")
     parser.add_argument("--points", help="the IB rows' point counts as N,N,... (default 100000,600000 on CUDA, "
                         "10000 on the CPU)")
     args = parser.parse_args(argv)
@@ -63,6 +72,8 @@ def _parse(argv):
         args.cells = cells
     if args.repeat < 0:
         raise ConfigError(f"--repeat {args.repeat}: expected a number of repetitions >= 1 (0: the default)")
+    if args.scene is not None and args.only != "poisson":
+        raise ConfigError(f"--scene {args.scene}: only with --only poisson")
     prepare_output_file(args.json, "--json", args.overwrite)
     return args
 
@@ -115,6 +126,72 @@ def _bench_scene(cells, precision: str):
         "damping": {"outside_radius_cm": radius},
     }
     return parse_section(Scene, table, "<bench>")
+
+
+def _pressure_solvers(scene, real, device: str):
+    """A function preconditioner -> a PressureSolver of ``scene``'s pressure system (its grid,
+    lumens, solid cells and rtol; the damping does not enter it), and a random right-hand side
+    that is zero in the solid cells (whose residual the CG never reduces)."""
+    import warp as wp
+
+    from .fluid.boundary import FluidBoundary
+    from .fluid.config import DampingConfig
+    from .fluid.poisson import PressureSolver
+    from .grid import Grid
+    from .kernels.mac import FLUID
+
+    grid = Grid.from_config(scene.grid)
+    boundary = FluidBoundary.from_config(grid, scene.boundary, DampingConfig(), scene.fluid.density_g_cm3,
+                                         scene.time.dt_s)
+    flags = boundary.cell_flags(grid.shape)
+    as_device = lambda a, dtype: wp.array(a, dtype=dtype, device=device)  # noqa: E731
+    lumen_lo, lumen_hi = (as_device(m.astype(np.int32), wp.int32) for m in (boundary.lumen_lo, boundary.lumen_hi))
+    flags_device = as_device(flags, wp.uint8)
+    rtol = scene.pressure_solver.rtol
+
+    def make(preconditioner: str):
+        return PressureSolver(grid, lumen_lo, lumen_hi, real, device, rtol=rtol, max_iterations=5000,
+                              singular=boundary.singular, flags=flags_device, preconditioner=preconditioner)
+
+    rhs = np.random.default_rng(0).standard_normal(grid.n_cells) * ((flags & FLUID) != 0).ravel()
+    return make, rhs
+
+
+def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") -> None:
+    """One CG iteration (a block of 10, a CUDA graph on the GPU) and one full solve from a zero
+    guess on ``rhs``, for ``poisson``'s preconditioner; the rows are named with ``suffix``."""
+    import warp as wp
+
+    n_cells, word = poisson.size, np.dtype(np.float32 if poisson.real == wp.float32 else np.float64).itemsize
+    if poisson.multigrid is None:
+        # K1 reads p, writes Ap; K2 reads x, p, r, Ap, writes x, r; K3 reads r, p, writes p
+        passes, what = 11, f"3 fused kernels, Jacobi, {poisson.cells_per_thread} cells a thread"
+    else:
+        # fine level: K1 2, K2 + first sweep 7, restriction 2, prolongation + last sweep 3, K3 3; the
+        # coarse levels add about 2 (8 arrays on 1/8 of the cells, summed over the levels)
+        shapes = " > ".join("x".join(str(m) for m in shape) for shape in poisson.multigrid.shapes)
+        passes, what = 19, f"multigrid V-cycle, {len(poisson._iteration)} kernels: {shapes}"
+    block = 10
+    if poisson.is_cuda:
+        with wp.ScopedCapture(device=poisson.device) as capture:
+            poisson._iterate(block)
+        graph = capture.graph
+        ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
+    else:
+        ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
+    record(f"cg_iteration{suffix}", ms, passes * n_cells * word, what)
+    values = rhs.astype(np.float32 if word == 4 else np.float64)
+
+    def cold_solve():
+        poisson.solution.zero_()
+        poisson.rhs.assign(values)
+        poisson.solve()
+
+    ms = timer(cold_solve, max(1, repeat // 10))
+    iterations = poisson.iterations[-1]
+    record(f"pressure_solve{suffix}", ms, iterations * passes * n_cells * word,
+           f"{poisson.preconditioner}: random right-hand side, zero start, rtol {poisson.rtol:g}: "
+           f"{iterations} iterations")
 
 
 def tube_lattice(n_points: int, radius_cm: float, z_range_cm, spacing_cm: float):
@@ -263,6 +340,10 @@ def main(argv=None) -> int:
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
     cells = args.cells or (PAPER_CELLS if is_cuda else CPU_CELLS)
+    if args.scene is not None:  # the copy too is timed on the scene's grid
+        from .scene import load_scene
+
+        cells = tuple(load_scene(args.scene).grid.cells)
     repeat = args.repeat or (50 if is_cuda else 5)
     real, np_real = real_types(args.precision)
     word = np.dtype(np_real).itemsize
@@ -284,6 +365,12 @@ def main(argv=None) -> int:
     if args.only == "ib":
         grid, force, velocity = _ib_fields(cells, args.precision, device)
         _bench_ib(rows, record, timer, grid, force, velocity, device, args.precision, repeat, ib_counts)
+        return _report(args, argv, device, cells, repeat, rows, copy_gbs)
+    if args.only == "poisson":
+        scene = load_scene(args.scene) if args.scene else _bench_scene(cells, args.precision)
+        make, rhs = _pressure_solvers(scene, real, device)
+        for preconditioner, suffix in (("jacobi", ""), ("multigrid", "_mg")):
+            _bench_pressure(record, timer, make(preconditioner), rhs, repeat, suffix)
         return _report(args, argv, device, cells, repeat, rows, copy_gbs)
 
     scene = _bench_scene(cells, args.precision)
@@ -324,6 +411,8 @@ def main(argv=None) -> int:
     iterations = poisson.iterations[-1]
     record("pressure_solve", ms, iterations * 11 * n_cells * word,
            f"random right-hand side, zero start, rtol {poisson.rtol:g}: {iterations} iterations")
+    make, _ = _pressure_solvers(scene, real, device)
+    _bench_pressure(record, timer, make("multigrid"), rhs, repeat, "_mg")
 
     # one fluid step (warm-started CG, as in a run)
     solver.poisson.solution.zero_()
@@ -337,6 +426,17 @@ def main(argv=None) -> int:
     # rhs: read u*, v*, w*, write rhs; projection: read q*, p, write q
     step_bytes = (8 * face + 4 * n_cells + 2 * face + n_cells + step_iterations * 11 * n_cells) * word
     record("fluid_step", ms, step_bytes, f"duct with disc lumens and damping; {step_iterations:.1f} CG iterations")
+    # the same steps with the multigrid-preconditioned CG (bytes: its iterations at 19 passes, _bench_pressure)
+    mg_scene = dataclasses.replace(scene, pressure_solver=dataclasses.replace(scene.pressure_solver,
+                                                                               preconditioner="multigrid"))
+    mg_solver = FluidSolver.from_scene(mg_scene, device, command="zfwarp.bench")
+    for _ in range(6):
+        mg_solver.step(dt, p_in, 0.0)
+    before = len(mg_solver.poisson.iterations)
+    ms = timer(lambda: mg_solver.step(dt, p_in, 0.0), repeat)
+    mg_iterations = float(np.mean(mg_solver.poisson.iterations[before:]))
+    record("fluid_step_mg", ms, step_bytes + (mg_iterations * 19 - step_iterations * 11) * n_cells * word,
+           f"as fluid_step, multigrid CG; {mg_iterations:.1f} CG iterations")
 
     _bench_ib(rows, record, timer, solver.grid, solver.state.force, solver.state.velocity, device, args.precision,
               repeat, ib_counts)

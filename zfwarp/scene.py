@@ -31,7 +31,7 @@ class Scene:
     fluid: FluidConfig | None = option(None, doc="[fluid] density and viscosity")
     time: TimeConfig | None = option(None, doc="[time] time step and duration")
     pressure_solver: PressureSolverConfig = option(default_factory=PressureSolverConfig,
-                                                   doc="[pressure_solver] Jacobi-preconditioned CG")
+                                                   doc="[pressure_solver] preconditioned CG")
     boundary: BoundaryConfig = option(default_factory=BoundaryConfig, doc="[boundary] inlet and outlet lumens")
     damping: DampingConfig = option(default_factory=DampingConfig, doc="[damping] feedback damping regions")
     inlet: InletConfig | None = option(None, doc="[inlet] ventricular pressure waveform at the inlet lumen "

@@ -31,7 +31,7 @@ class TimeConfig:
 
 @dataclass(frozen=True)
 class PressureSolverConfig:
-    """Scene block ``[pressure_solver]``: Jacobi-preconditioned conjugate gradients."""
+    """Scene block ``[pressure_solver]``: preconditioned conjugate gradients."""
 
     rtol: float = option(1e-8, doc="relative residual tolerance ||r|| / ||b||", gt=0.0, lt=1.0)
     max_iterations: int = option(1000, doc="iteration cap of one solve", ge=1)
@@ -39,6 +39,9 @@ class PressureSolverConfig:
                               ge=0)
     warm_start: str = option("extrapolate", doc="first guess of each solve: 'previous' (the last solution) or "
                              "'extrapolate' (2 p^n - p^(n-1), linear in time)", choices=("previous", "extrapolate"))
+    preconditioner: str = option("jacobi", doc="'jacobi' (the diagonal) or 'multigrid' (one geometric V-cycle an "
+                                 "iteration: ~10x fewer iterations, each ~4x the launches)",
+                                 choices=("jacobi", "multigrid"))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The pressure Poisson solve: Jacobi-preconditioned conjugate gradients on the MAC cells.
+"""The pressure Poisson solve: preconditioned conjugate gradients on the MAC cells.
 
 The operator A (h^2-scaled negative Laplacian with the lumen faces as Dirichlet boundaries, walls
 as Neumann) and the fused CG iteration are Warp kernels (``zfwarp.kernels.mac``,
@@ -9,6 +9,10 @@ a 256-cell grid, where these fused kernels take a few microseconds; see docs/flu
 Convergence: ||r||_2 <= rtol ||b||_2, checked every ``check_every`` iterations (the iteration
 count is therefore a multiple of it). On CUDA a block of ``check_every`` iterations is captured
 once as a CUDA graph and replayed. Every solve's iteration count and relative residual are kept.
+
+Preconditioners: "jacobi" (the diagonal, fused into the three CG kernels) or "multigrid" (one
+V-cycle of ``zfwarp.fluid.multigrid`` an iteration: about 10x fewer iterations for some 4x the
+launches, 2 + 2 x levels more of them an iteration).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import warp as wp
 from ..errors import ConfigError, SolverError
 from ..grid import Grid
 from ..kernels import arrays, cg
+from ..kernels import multigrid as mg
 from ..kernels.mac import FLUID
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
@@ -31,6 +36,10 @@ DEFAULT_CELLS_PER_THREAD_CUDA = 8
 # On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md entry 5) every count above 1 was
 # faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
 DEFAULT_CELLS_PER_THREAD_CPU = 4
+# Iterations between convergence checks on CUDA. Jacobi needs hundreds, so 10 costs little; a
+# multigrid solve takes 10-20, where checking every 10 would run up to 9 iterations too many.
+DEFAULT_CHECK_EVERY_CUDA = {"jacobi": 10, "multigrid": 4}
+PRECONDITIONERS = ("jacobi", "multigrid")
 
 
 class PressureSolver:
@@ -39,8 +48,12 @@ class PressureSolver:
     def __init__(self, grid: Grid, lumen_lo: wp.array, lumen_hi: wp.array, real, device: str,
                  rtol: float = 1e-8, max_iterations: int = 1000, check_every: int = 0,
                  singular: bool = False, cells_per_thread: int = 0, extrapolate: bool = False,
-                 flags: wp.array | None = None):
-        """``flags``: the cells' FLUID / NEAR_SOLID flags (kernels/mac.py); None: every cell is fluid."""
+                 flags: wp.array | None = None, preconditioner: str = "jacobi"):
+        """``flags``: the cells' FLUID / NEAR_SOLID flags (kernels/mac.py); None: every cell is fluid.
+        ``preconditioner``: "jacobi" or "multigrid"."""
+        if preconditioner not in PRECONDITIONERS:
+            raise ConfigError(f"[pressure_solver] preconditioner = {preconditioner!r}: expected one of "
+                              f"{', '.join(PRECONDITIONERS)}")
         if real == wp.float32 and rtol < FLOAT32_RTOL_FLOOR:
             raise ConfigError(f"[pressure_solver] rtol = {rtol:g}: float32 CG cannot reach below "
                               f"{FLOAT32_RTOL_FLOOR:g}; raise rtol or use precision = 'float64'")
@@ -54,7 +67,9 @@ class PressureSolver:
         self.singular = singular
         self.rtol = rtol
         self.max_iterations = max_iterations
-        self.check_every = check_every if check_every > 0 else (10 if self.is_cuda else 1)
+        self.preconditioner = preconditioner
+        self.check_every = check_every if check_every > 0 else (
+            DEFAULT_CHECK_EVERY_CUDA[preconditioner] if self.is_cuda else 1)
         self.size = grid.n_cells
         vector = lambda: wp.zeros(self.size, dtype=real, device=device)  # noqa: E731
         self.rhs = vector()
@@ -69,6 +84,12 @@ class PressureSolver:
         if flags is None:
             flags = wp.full(grid.shape, FLUID, dtype=wp.uint8, device=device)
         wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, flags, self._codes])
+        self.multigrid = None
+        if preconditioner == "multigrid":
+            from .multigrid import MultigridPreconditioner
+
+            self.multigrid = MultigridPreconditioner(grid.shape, self._codes, real, device)
+            self._z = vector()
         self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda
                                                         else DEFAULT_CELLS_PER_THREAD_CPU))
         self.iterations: list[int] = []
@@ -87,19 +108,35 @@ class PressureSolver:
         loop.stride_i, loop.stride_j = self.grid.shape[1] * self.grid.shape[2], self.grid.shape[2]
         loop.size, loop.per_thread = self.size, count
         loop.threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
-        record = lambda kernel, vectors: wp.launch(  # noqa: E731
-            kernel, dim=loop.threads, block_dim=cg.BLOCK, device=self.device, inputs=vectors + [loop, self._s],
-            record_cmd=True)
-        self._start = record(cg.cg_start, [self.rhs, self.solution, self._r, self._p])
-        self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
-                           record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),
-                           record(cg.cg_direction, [self._r, self._p])]
+        record = lambda kernel, vectors, *scalars: wp.launch(  # noqa: E731
+            kernel, dim=loop.threads, block_dim=cg.BLOCK, device=self.device,
+            inputs=vectors + [loop, self._s, *scalars], record_cmd=True)
+        if self.multigrid is None:
+            self._start = [record(cg.cg_start, [self.rhs, self.solution, self._r, self._p])]
+            self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
+                               record(cg.cg_update, [self.solution, self._r, self._p, self._ap]),
+                               record(cg.cg_direction, [self._r, self._p])]
+        else:
+            # the V-cycle's first sweep rides in the kernels that update r; r.z comes from its last
+            omega, pre = self.multigrid.omega, self.multigrid.pre0
+            vcycle = self.multigrid.record(loop, self._r, self._z, self._s)
+            self._start = [record(mg.mg_cg_start, [self.rhs, self.solution, self._r, pre], omega), *vcycle]
+            self._iteration = [record(cg.cg_apply, [self._p, self._ap]),
+                               record(mg.mg_cg_update, [self.solution, self._r, self._p, self._ap, pre], omega),
+                               *vcycle,
+                               record(mg.mg_cg_direction, [self._z, self._p])]
         self._graph = None
         self._loop = loop
 
     def apply(self, x: wp.array, out: wp.array) -> None:
         """out = A x (flat cell arrays): the operator the CG solves with."""
         wp.launch(cg.pressure_apply, dim=self.size, device=self.device, inputs=[x, out, self._loop])
+
+    def precondition(self, r: wp.array, z: wp.array) -> None:
+        """z = M^-1 r (flat cell arrays) with the solver's preconditioner, outside a solve."""
+        if self.multigrid is None:
+            raise ValueError("precondition: only the multigrid preconditioner is a separate operation")
+        self.multigrid.apply(self._loop, r, z)
 
     def _iterate(self, count: int) -> None:
         for _ in range(count):
@@ -127,7 +164,10 @@ class PressureSolver:
             wp.launch(arrays.extrapolate, dim=self.size, device=self.device, inputs=[self.solution, self.previous])
         self.solves += 1
         self._s.zero_()
-        self._start.launch()
+        for cmd in self._start:
+            cmd.launch()
+        if self.multigrid is not None:
+            wp.copy(self._p, self._z)
         iterations = 0
         while True:
             s = self._s.numpy()

@@ -4,7 +4,7 @@ One step from t to t + dt, boundary pressures taken at t + dt:
 1. u* = u + dt (-(3/2 N(u) - 1/2 N(u_old)) + nu lap u + f / rho), damped implicitly by
    1 / (1 + dt kappa_d / rho) where a damping region is set (N: centred advective form,
    Adams-Bashforth 2, forward Euler on the first step).
-2. A p = -(rho h^2 / dt) div u* + 2 P_face on lumen faces (Jacobi-preconditioned CG, warm start).
+2. A p = -(rho h^2 / dt) div u* + 2 P_face on lumen faces (preconditioned CG, warm start).
 3. u = u* - (dt / rho) G p.
 """
 
@@ -63,7 +63,8 @@ class FluidSolver:
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
-                                      extrapolate=pressure_solver.warm_start == "extrapolate", flags=self.flags)
+                                      extrapolate=pressure_solver.warm_start == "extrapolate", flags=self.flags,
+                                      preconditioner=pressure_solver.preconditioner)
         zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
         self.state = FluidState(
             velocity=tuple(zeros(a) for a in range(3)),
