@@ -37,7 +37,7 @@ def test_verify_writes_the_rows_it_prints(tmp_path, run_module):
     assert {r["name"] for r in rows} == {"poisson", "damping"}
     assert all(r["passed"] and r["error"] <= r["tolerance"] for r in rows)
     assert set(rows[0]) >= {"name", "device", "precision", "resolution", "error", "tolerance", "order", "passed"}
-    assert "3 passed, 0 failed" in result.stdout
+    assert "5 passed, 0 failed" in result.stdout  # poisson: 2 boxes x 2 preconditioners; damping
 
 
 def test_verify_rejects_an_unknown_problem(run_module):

@@ -154,8 +154,10 @@ class MultigridPreconditioner:
     def _launches(self, loop, r: wp.array, z: wp.array, s: wp.array, record: bool) -> list:
         """The V-cycle after its first sweep: restrictions, the coarsest solve, prolongations."""
         device, levels = self.device, self.levels
-        launch = lambda kernel, dim, inputs, **kw: wp.launch(kernel, dim=dim, inputs=inputs, device=device,  # noqa: E731
-                                                            record_cmd=record, **kw)
+
+        def launch(kernel, dim, inputs, **kw):
+            return wp.launch(kernel, dim=dim, inputs=inputs, device=device, record_cmd=record, **kw)
+
         first = levels[0]
         cmds = [launch(mg.mg_restrict_fine, first.shape, [r, self.pre0, loop, wp.vec3i(*self.shape), first.n,
                                                            first.rhs, first.pre, first.smooth])]

@@ -138,14 +138,16 @@ def reference_pressure_matrix(shape, lumen_lo: np.ndarray, lumen_hi: np.ndarray)
     return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
 
-def _poisson_case(device: str, precision: str, lumen_lo: np.ndarray, lumen_hi: np.ndarray, grid: Grid, seed: int):
+def _poisson_case(device: str, precision: str, lumen_lo: np.ndarray, lumen_hi: np.ndarray, grid: Grid, seed: int,
+                  preconditioner: str = "jacobi"):
     real, np_real = real_types(precision)
     rng = np.random.default_rng(seed)
     b = rng.standard_normal(grid.n_cells)
     singular = not (lumen_lo.any() or lumen_hi.any())
     solver = PressureSolver(grid, wp.array(lumen_lo.astype(np.int32), dtype=wp.int32, device=device),
                             wp.array(lumen_hi.astype(np.int32), dtype=wp.int32, device=device), real, device,
-                            rtol=TIGHT_RTOL[precision], max_iterations=5000, singular=singular)
+                            rtol=TIGHT_RTOL[precision], max_iterations=5000, singular=singular,
+                            preconditioner=preconditioner)
     solver.rhs.assign(b.astype(np_real))
     iterations = solver.solve()
     x = solver.solution.numpy().astype(np.float64)
@@ -160,17 +162,19 @@ def _poisson_case(device: str, precision: str, lumen_lo: np.ndarray, lumen_hi: n
 
 
 def poisson(device: str, precision: str, quick: bool) -> list[Row]:
-    """CG on the solver's own pressure system against scipy's sparse direct solve, random b."""
+    """CG on the solver's own pressure system against scipy's sparse direct solve, random b, with
+    each preconditioner."""
     grid = Grid((10, 12, 14), 1.0e-3, (-5.0e-3, -6.0e-3, 0.0))
     disc = lumen_mask(grid, LumenConfig(shape="disc", radius_cm=4.0e-3))
     full = np.ones(grid.shape[:2], bool)
     none = np.zeros(grid.shape[:2], bool)
     tol = 1e-8 if precision == "float64" else 1e-4
     rows = []
-    for label, lo, hi in (("disc inlet, full outlet", disc, full), ("closed box (singular)", none, none)):
-        err, its = _poisson_case(device, precision, lo, hi, grid, seed=len(rows))
-        rows.append(Row("poisson", device, precision, "10x12x14", err, tol, None, err <= tol,
-                        f"{label}: {its} CG iterations, rtol {TIGHT_RTOL[precision]:g}"))
+    for preconditioner in ("jacobi", "multigrid"):
+        for label, lo, hi in (("disc inlet, full outlet", disc, full), ("closed box (singular)", none, none)):
+            err, its = _poisson_case(device, precision, lo, hi, grid, seed=len(rows) % 2, preconditioner=preconditioner)
+            rows.append(Row("poisson", device, precision, "10x12x14", err, tol, None, err <= tol,
+                            f"{label}, {preconditioner}: {its} CG iterations, rtol {TIGHT_RTOL[precision]:g}"))
     return rows
 
 
