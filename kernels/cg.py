@@ -16,6 +16,9 @@ Each thread handles ``per_thread`` cells, ``threads`` apart (a grid-stride loop,
 neighbouring threads touch neighbouring cells and loads coalesce), and reduces its partial sums
 once. ``threads`` is a multiple of ``BLOCK`` so that every block is full for the tile reductions;
 cells past the end contribute zero.
+
+With the multigrid preconditioner, K1 stays and K2, K3 are replaced by the variants of
+``kernels/multigrid.py`` (z = M^-1 r comes from a V-cycle between them instead of D^-1 r in place).
 """
 
 from typing import Any
