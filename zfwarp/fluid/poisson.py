@@ -11,8 +11,9 @@ count is therefore a multiple of it). On CUDA a block of ``check_every`` iterati
 once as a CUDA graph and replayed. Every solve's iteration count and relative residual are kept.
 
 Preconditioners: "jacobi" (the diagonal, fused into the three CG kernels) or "multigrid" (one
-V-cycle of ``zfwarp.fluid.multigrid`` an iteration: about 10x fewer iterations for some 4x the
-launches, 2 + 2 x levels more of them an iteration).
+V-cycle of ``zfwarp.fluid.multigrid`` an iteration: 14-16 iterations for a cold solve of the coarse
+or fine scene instead of 362 and 735, each iteration 2 x levels + 2 launches instead of 3 and about
+19 fine-grid array passes instead of 11; docs/performance.md entry 11).
 """
 
 from __future__ import annotations
