@@ -146,7 +146,11 @@ def mg_cg_direction(z: wp.array(dtype=Any), p: wp.array(dtype=Any), loop: CellLo
 def mg_restrict_fine(r: wp.array(dtype=Any), z: wp.array(dtype=Any), loop: CellLoop, n: wp.vec3i, nc: wp.vec3i,
                      rhs_c: wp.array(dtype=Any), pre_c: wp.array(dtype=Any), smooth_c: wp.array(dtype=Any)):
     """Level 1's right-hand side, the fine residual summed over each aggregate, and its first
-    sweep pre_c = omega D1^-1 rhs_c (one thread per coarse cell, so that the sum is deterministic)."""
+    sweep pre_c = omega D1^-1 rhs_c (one thread per coarse cell, so that the sum is deterministic).
+
+    Summed over an aggregate, the terms of A z on the faces inside it cancel in pairs, so only
+    the faces that leave it are evaluated (the low-side face of an even child, the high-side face
+    of an odd one) with the lumen terms: 3 differences a child instead of a 7-point stencil."""
     ci, cj, ck = wp.tid()
     cc = flat3(ci, cj, ck, nc)
     weight = smooth_c[cc]
@@ -161,7 +165,24 @@ def mg_restrict_fine(r: wp.array(dtype=Any), z: wp.array(dtype=Any), loop: CellL
                     c = flat3(i, j, k, n)
                     bits = int(loop.code[c])
                     if bits != 0:
-                        total += r[c] - coded_stencil(z, c, bits, loop)
+                        zc = z[c]
+                        az = type(zc)(2 * (((bits >> 6) & 1) + ((bits >> 7) & 1))) * zc
+                        if di == 0:
+                            if bits & 1:
+                                az = az + (zc - z[c - loop.stride_i])
+                        elif bits & 2:
+                            az = az + (zc - z[c + loop.stride_i])
+                        if dj == 0:
+                            if bits & 4:
+                                az = az + (zc - z[c - loop.stride_j])
+                        elif bits & 8:
+                            az = az + (zc - z[c + loop.stride_j])
+                        if dk == 0:
+                            if bits & 16:
+                                az = az + (zc - z[c - 1])
+                        elif bits & 32:
+                            az = az + (zc - z[c + 1])
+                        total += r[c] - az
     rhs_c[cc] = total
     pre_c[cc] = weight * total
 
@@ -243,9 +264,10 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
             rc = r[c]
             zc = type(rc)(0.0)
             if bits != 0:
-                i = c // loop.stride_i
+                # truncating "/" (c >= 0): "//" adds a remainder, a second division, on CUDA
+                i = c / loop.stride_i
                 rest = c - i * loop.stride_i
-                j = rest // loop.stride_j
+                j = rest / loop.stride_j
                 k = rest - j * loop.stride_j
                 pc = flat3(i >> 1, j >> 1, k >> 1, nc)
                 step = parent_steps(i, j, k, nc)
