@@ -176,19 +176,21 @@ def test_multigrid_needs_at_least_3x_fewer_iterations_than_jacobi():
 
 
 def test_a_multigrid_solve_on_cuda_replays_its_captured_blocks():
-    """Two solves on CUDA: the second replays the graph of the first (no host sync in a V-cycle)."""
+    """On CUDA the V-cycle is captured with the CG block (no host sync inside it): the first solve
+    captures the graph, the second replays it, and both give the direct solve's answer (not bit
+    for bit: the block reductions add in float64 atomics, in no fixed order)."""
     if not wp.is_cuda_available():
         pytest.skip("no CUDA device")
     fluid, lo, hi = _case("lumens")
     solver = _solver("cuda", fluid, lo, hi)
     b = _random_rhs(fluid, False, seed=5)
-    first = []
+    x_ref = spla.spsolve(assemble(fluid, lo, hi).tocsc(), b)
     for _ in range(2):
         solver.solution.zero_()
         solver.rhs.assign(b)
         solver.solve()
-        first.append(solver.solution.numpy())
-    np.testing.assert_array_equal(first[0], first[1])
+        assert solver._graph is not None
+        assert np.linalg.norm(solver.solution.numpy() - x_ref) <= 1e-8 * np.linalg.norm(x_ref)
 
 
 def test_the_fluid_solver_with_multigrid_matches_jacobi_in_the_duct_and_the_solid_tube(device):
