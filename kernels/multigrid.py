@@ -27,6 +27,7 @@ import warp as wp
 
 from ._overloads import declare_real_overloads
 from .cg import BB, PAP, RR, RZ, RZ_NEW, CellLoop, block_add, coded_diagonal, coded_stencil, jacobi_divisor
+from .mac import flat
 
 
 @wp.func
@@ -36,11 +37,6 @@ def fine_jacobi(rc: Any, bits: int, omega: Any):
     if bits != 0:
         zc = omega * rc / type(rc)(jacobi_divisor(bits))
     return zc
-
-
-@wp.func
-def flat3(i: int, j: int, k: int, n: wp.vec3i):
-    return (i * n[1] + j) * n[2] + k
 
 
 @wp.func
@@ -152,7 +148,7 @@ def mg_restrict_fine(r: wp.array(dtype=Any), z: wp.array(dtype=Any), loop: CellL
     the faces that leave it are evaluated (the low-side face of an even child, the high-side face
     of an odd one) with the lumen terms: 3 differences a child instead of a 7-point stencil."""
     ci, cj, ck = wp.tid()
-    cc = flat3(ci, cj, ck, nc)
+    cc = flat(ci, cj, ck, nc)
     weight = smooth_c[cc]
     total = type(weight)(0.0)
     for di in range(2):
@@ -162,7 +158,7 @@ def mg_restrict_fine(r: wp.array(dtype=Any), z: wp.array(dtype=Any), loop: CellL
                 j = 2 * cj + dj
                 k = 2 * ck + dk
                 if i < n[0] and j < n[1] and k < n[2]:
-                    c = flat3(i, j, k, n)
+                    c = flat(i, j, k, n)
                     bits = int(loop.code[c])
                     if bits != 0:
                         zc = z[c]
@@ -193,7 +189,7 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
                 rhs_c: wp.array(dtype=Any), pre_c: wp.array(dtype=Any), smooth_c: wp.array(dtype=Any)):
     """The next level's right-hand side R (rhs - A_l pre) and its first sweep."""
     ci, cj, ck = wp.tid()
-    cc = flat3(ci, cj, ck, nc)
+    cc = flat(ci, cj, ck, nc)
     weight = smooth_c[cc]
     total = type(weight)(0.0)
     for di in range(2):
@@ -203,7 +199,7 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
                 j = 2 * cj + dj
                 k = 2 * ck + dk
                 if i < n[0] and j < n[1] and k < n[2]:
-                    c = flat3(i, j, k, n)
+                    c = flat(i, j, k, n)
                     total += rhs[c] - coarse_stencil(pre, c, i, j, k, n, wx, wy, wz, diag)
     rhs_c[cc] = total
     pre_c[cc] = weight * total
@@ -228,8 +224,8 @@ def mg_prolong_smooth(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_c: 
     i, j, k = wp.tid()
     si = n[1] * n[2]
     sj = n[2]
-    c = flat3(i, j, k, n)
-    pc = flat3(i >> 1, j >> 1, k >> 1, nc)
+    c = flat(i, j, k, n)
+    pc = flat(i >> 1, j >> 1, k >> 1, nc)
     step = parent_steps(i, j, k, nc)
     v = pre[c] + up_c[pc]
     av = diag[c] * v
@@ -269,7 +265,7 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
                 rest = c - i * loop.stride_i
                 j = rest / loop.stride_j
                 k = rest - j * loop.stride_j
-                pc = flat3(i >> 1, j >> 1, k >> 1, nc)
+                pc = flat(i >> 1, j >> 1, k >> 1, nc)
                 step = parent_steps(i, j, k, nc)
                 si = loop.stride_i
                 sj = loop.stride_j
