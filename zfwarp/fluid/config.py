@@ -35,7 +35,8 @@ class PressureSolverConfig:
 
     rtol: float = option(1e-8, doc="relative residual tolerance ||r|| / ||b||", gt=0.0, lt=1.0)
     max_iterations: int = option(1000, doc="iteration cap of one solve", ge=1)
-    check_every: int = option(0, doc="CG iterations between convergence checks; 0: 1 on the CPU, 10 on CUDA",
+    check_every: int = option(0, doc="CG iterations between convergence checks; 0: 1 on the CPU, on CUDA 10 "
+                              "(jacobi) or 2 (multigrid)",
                               ge=0)
     warm_start: str = option("extrapolate", doc="first guess of each solve: 'previous' (the last solution) or "
                              "'extrapolate' (2 p^n - p^(n-1), linear in time)", choices=("previous", "extrapolate"))

@@ -37,9 +37,11 @@ DEFAULT_CELLS_PER_THREAD_CUDA = 8
 # On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md entry 5) every count above 1 was
 # faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
 DEFAULT_CELLS_PER_THREAD_CPU = 4
-# Iterations between convergence checks on CUDA. Jacobi needs hundreds, so 10 costs little; a
-# multigrid solve takes 10-20, where checking every 10 would run up to 9 iterations too many.
-DEFAULT_CHECK_EVERY_CUDA = {"jacobi": 10, "multigrid": 4}
+# Iterations between convergence checks on CUDA. Jacobi needs hundreds, so 10 costs little. A
+# multigrid solve takes 5-20 iterations of ~0.2 ms (predicted, fine grid) and a check ~0.02 ms (a
+# graph launch and a read-back): every 2 runs half an iteration too many on average, every 4 one
+# and a half, which outweighs the checks saved.
+DEFAULT_CHECK_EVERY_CUDA = {"jacobi": 10, "multigrid": 2}
 PRECONDITIONERS = ("jacobi", "multigrid")
 
 
