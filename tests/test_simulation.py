@@ -178,8 +178,15 @@ def test_a_scene_finds_its_waveform_from_any_working_directory(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     scene = load_scene(ROOT / "configs" / "zebrafish_small.toml")
     waveform = scene.inlet.build(scene.source)
-    assert Path(waveform.source) == ROOT / "configs" / "ventricular_pressure_reconstruction.csv"
-    assert waveform.stats_mmhg()["max"] == pytest.approx(2.70, abs=0.01)
+    assert Path(waveform.source) == ROOT / "configs" / "ventricular_pressure_calibrated.csv"
+    # the file holds the reconstruction with the calibrated p_sys and t_relax (its header)
+    import dataclasses
+
+    from zfwarp.boundary import reconstruction
+
+    calibrated = dataclasses.replace(reconstruction.SHIPPED, p_sys_mmhg=2.3862, t_relax_s=0.1445)
+    expected = reconstruction.smoothed_waveform(calibrated).stats_mmhg()["max"]
+    assert waveform.stats_mmhg()["max"] == pytest.approx(expected, abs=1e-3)
 
 
 def test_leaflet_tissue_volume_is_the_area_of_layer_ones_grid_times_the_thickness():
