@@ -139,6 +139,8 @@ def accuracy_table(study, out: Path, records: dict) -> list[dict]:
     for v in study.variants:
         run_dir = v.run_dir if v.point is None else out / "runs" / v.label / SIMULATE_DIR
         row, data = _row(study, v, records.get(v.label, {"status": "ok"}), run_dir)
+        if v.point is not None:  # the study's own runs by their place in DIR, which may be moved
+            row["run_dir"] = str(run_dir.relative_to(out))
         rows.append(row)
         if data is not None:
             series[v.label] = data["series"]
@@ -346,6 +348,10 @@ def stability_chart(path: Path, study, rows: list[dict]) -> None:
     left.set_xscale("log")
     if measured:  # a log axis of nothing but NaN cannot be laid out
         left.set_yscale("log")
+    for dt, what in ((study.dt.low_s, "low"), (study.dt.high_s, "high")):  # where the search looked
+        left.axhline(dt, color="k", lw=0.8, ls=":")
+        left.annotate(f"search {what}: {dt:.2g} s", (0.02, dt), xycoords=("axes fraction", "data"), fontsize=7,
+                      textcoords="offset points", xytext=(0, 2))
     left.set_xlabel(study.axis)
     left.set_ylabel("dt (s)")
     left.set_title("largest stable dt (bisection bracket)", fontsize=10)
