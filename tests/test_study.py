@@ -154,6 +154,22 @@ def test_table_and_chart_from_run_directories(tmp_path, capsys):
     assert (out / "study.png").stat().st_size > 10_000 and (out / "study.csv").is_file()
 
 
+def test_write_scenes_then_a_run_by_hand_is_read_back(tmp_path, capsys):
+    path = _study_file(tmp_path)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as stop:
+        run(study.main, "python -m zfwarp.study", [str(path), "--out", str(out), "--write-scenes"])
+    assert stop.value.code == 0
+    from zfwarp.scene import load_scene
+    from zfwarp.study_runs import done_record
+    written = load_scene(out / "runs" / "ref" / "scene.toml")
+    assert written.hash == load_study(path).variants[0].point.hash
+    assert written.time.end_time_s == pytest.approx(0.01)  # the window's end, in run time
+    _fake_run(out / "runs" / "ref" / "simulate", lambda t: np.sin(100 * t), scene_hash=written.hash)
+    assert done_record(out / "runs" / "ref", written.hash)["status"] == "ok"
+    assert done_record(out / "runs" / "coarse_dt", "other") is None
+
+
 def test_stability_chart_renders(tmp_path):
     path = tmp_path / "st.toml"
     path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\n[set]\n'

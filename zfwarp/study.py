@@ -1,7 +1,7 @@
 """``python -m zfwarp.study STUDY.toml``: accuracy against cost of scene variants, or the stability map.
 
     python -m zfwarp.study STUDY.toml [--out DIR] [--add-run [LABEL=]DIR ...] [--reference LABEL]
-                           [--workers N | --scheduler ADDRESS | --gpus N] [--overwrite] [--chart-only]
+                           [--workers N | --scheduler ADDRESS | --gpus N] [--overwrite] [--chart-only | --write-scenes]
 
 An accuracy study (docs/accuracy.md) runs every variant of a base scene over a measurement window
 and writes DIR/study.csv and DIR/study.json (per run: device, wall time, ms/step, the window's
@@ -41,6 +41,9 @@ def _parse(argv):
     parser.add_argument("--overwrite", action="store_true", help="delete DIR's earlier results first")
     parser.add_argument("--chart-only", action="store_true",
                         help="run nothing: table and chart from the runs already in DIR (and --add-run)")
+    parser.add_argument("--write-scenes", action="store_true",
+                        help="run nothing: write each variant's scene to DIR/runs/<label>/scene.toml (to run one by "
+                        "hand, e.g. with simulate --resume across sessions; the study then reads it back)")
     add_arguments(parser)
     return parser.parse_args(argv)
 
@@ -290,8 +293,9 @@ def run_stability(study, out: Path, client, chart_only: bool = False) -> list[di
     for p in study.points:
         point_dir = out / "points" / p.label
         result = point_dir / RESULT
-        if result.is_file() and json.loads(result.read_text()).get("search") == search:
-            results[p.label] = json.loads(result.read_text())
+        earlier = json.loads(result.read_text()) if result.is_file() else {}
+        if earlier.get("search") == search and (earlier.get("status") == "ok" or chart_only):
+            results[p.label] = earlier  # a failed search is tried again when the study runs
         elif chart_only:
             results[p.label] = {"status": "not run", "label": p.label, "stable_s": None, "unstable_s": None}
         else:
@@ -420,6 +424,21 @@ def _stability(study, out: Path, args) -> int:
     return 1 if any(r["status"] == "failed" for r in rows) else 0
 
 
+def _write_scenes(study, out: Path) -> int:
+    """Each variant's scene where the study would run it: a run made there by hand into simulate/
+    (same scene hash) is read back as the variant's."""
+    import tomli_w
+
+    if study.kind != "accuracy":
+        raise ConfigError("--write-scenes: expected an accuracy study (a stability study's dt is found as it runs)")
+    for v in study.variants:
+        if v.point is not None:
+            (out / "runs" / v.label).mkdir(parents=True, exist_ok=True)
+            (out / "runs" / v.label / "scene.toml").write_text(tomli_w.dumps(v.point.table))
+            print(f"{out}/runs/{v.label}/scene.toml  (run into {out}/runs/{v.label}/simulate)")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parse(argv)
     study = load_study(args.study, tuple(args.add_run))
@@ -431,6 +450,8 @@ def main(argv=None) -> int:
         study = dataclasses.replace(study, reference=args.reference)
     out = args.out or Path("runs") / f"study-{args.study.stem}"
     _open_dir(out, study.kind, args.overwrite)
+    if args.write_scenes:
+        return _write_scenes(study, out)
     return (_stability if study.kind == "stability" else _accuracy)(study, out, args)
 
 
