@@ -93,6 +93,38 @@ def test_the_loop_drives_the_outlet_by_backward_euler_rcr_with_the_outlet_flux(t
     np.testing.assert_allclose(records[-1].q_inlet_ml_s, records[-1].q_outlet_ml_s, rtol=1e-7)
 
 
+def test_an_outlet_updated_every_k_steps_advances_with_the_block_mean_flux(tmp_path):
+    """[outlet] update_every_steps = 4: the outlet pressure holds for 4 steps, then the Windkessel
+    takes one backward-Euler step of 4 dt with the mean of the 4 steps' outlet fluxes (read here
+    after each step by ``fluxes_ml_s``, which must not disturb the block's sums)."""
+    sim = _simulation(tmp_path, TUBE_SCENE + RCR + "update_every_steps = 4\n")
+    r_p, c, r_d, dt, k = 2.0e5, 1.0e-8, 2.0e6, 2.0e-5, 4
+    p_wk, q_mean, block = 0.3 * 1333.22, 0.0, []
+    for n in range(1, 25):
+        record = sim.step()
+        np.testing.assert_allclose(record.p_ao_dyn_cm2, p_wk + r_p * q_mean, rtol=1e-13)
+        block.append(sim.fluxes_ml_s()[2])
+        if n % k == 0:
+            q_mean = float(np.mean(block))
+            np.testing.assert_allclose(record.q_outlet_ml_s, q_mean, rtol=1e-12)
+            p_wk = (c / (k * dt) * p_wk + q_mean) / (c / (k * dt) + 1.0 / r_d)
+            block = []
+    assert q_mean > 0.0
+
+
+def test_a_state_saved_inside_an_outlet_block_resumes_bit_for_bit(tmp_path):
+    text = TUBE_SCENE + RCR + "update_every_steps = 4\n"
+    first = _simulation(tmp_path, text)
+    for _ in range(6):  # two steps into the second block
+        first.step()
+    second = _simulation(tmp_path, text)
+    second.load_state_dict(first.state_dict())
+    a = [first.step() for _ in range(7)]
+    b = [second.step() for _ in range(7)]
+    assert a == b
+    np.testing.assert_array_equal(first.fluid.state.velocity[2].numpy(), second.fluid.state.velocity[2].numpy())
+
+
 def test_the_inlet_pressure_is_the_waveform_at_the_end_of_each_step(tmp_path):
     sim = _simulation(tmp_path, TUBE_SCENE + WAVEFORM)
     for n in range(1, 11):

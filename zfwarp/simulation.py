@@ -128,7 +128,11 @@ class Simulation:
         self.annulus_radius_cm = (scene.valve.radius_cm if scene.valve is not None else
                                   scene.boundary.outlet.radius_cm if scene.boundary.outlet.shape == "disc" else None)
         self.valve_plane = int(np.clip(round(-grid.origin_cm[2] / grid.h_cm), 0, grid.shape[2]))
+        # the fluxes are summed on the device over a block of steps and read once a block: the RCR
+        # advances once a block (one host read a block instead of one a step)
+        self.outlet_every_steps = scene.outlet.update_every_steps if scene.outlet is not None else 1
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
+        self._block_steps = 0
         planes = ((INLET, 0, self.fluid.boundary.lumen_lo), (VALVE, self.valve_plane, self._ring_mask()),
                   (OUTLET, grid.shape[2], self.fluid.boundary.lumen_hi))
         self._flux_masks = [wp.array(mask.astype(np.int32), dtype=wp.int32, device=device) for _, _, mask in planes]
@@ -171,17 +175,27 @@ class Simulation:
         p_v = self.inlet.pressure_dyn_cm2(self.time_s + dt)
         p_ao = self.outlet.outlet_pressure_dyn_cm2()
         iterations = self.stepper.step(dt, p_v, p_ao)
-        q_in, q_valve, q_out = self.fluxes_ml_s()
-        self.outlet.advance(dt, q_out)
+        for cmd in self._flux_launches:
+            cmd.launch()
+        self._block_steps += 1
+        q_in, q_valve, q_out = self.last.q_inlet_ml_s, self.last.q_valve_ml_s, self.last.q_outlet_ml_s
+        if self._block_steps == self.outlet_every_steps:
+            q_in, q_valve, q_out = (float(q) / self._block_steps for q in self._fluxes.numpy())
+            self.outlet.advance(self._block_steps * dt, q_out)
+            self._fluxes.zero_()
+            self._block_steps = 0
         self.last = StepRecord(iterations, p_v, p_ao, q_in, q_valve, q_out)
         return self.last
 
     def fluxes_ml_s(self) -> tuple[float, float, float]:
-        """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s)."""
-        self._fluxes.zero_()
+        """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
+        the block's running sums are left as they are."""
+        sums = wp.zeros_like(self._fluxes)
         for cmd in self._flux_launches:
+            cmd.set_param_by_name("out", sums)
             cmd.launch()
-        return tuple(float(q) for q in self._fluxes.numpy())
+            cmd.set_param_by_name("out", self._fluxes)
+        return tuple(float(q) for q in sums.numpy())
 
     def _ring_mask(self) -> np.ndarray:
         grid = self.fluid.grid
@@ -210,6 +224,7 @@ class Simulation:
     # -- checkpoints --------------------------------------------------------------------------------
     def _device_state(self) -> dict[str, wp.array]:
         arrays = {f"fluid_{k}": a for k, a in self.fluid.checkpoint_arrays().items()}
+        arrays["flux_block_sums"] = self._fluxes
         if self.integrator is not None:
             arrays.update({f"ib_{k}": a for k, a in self.integrator.checkpoint_arrays().items()})
         return arrays
@@ -221,6 +236,7 @@ class Simulation:
         fluid, poisson = self.fluid.state, self.fluid.poisson
         state = {name: a.numpy() for name, a in self._device_state().items()}
         state.update(time_s=fluid.time_s, step=fluid.step, poisson_solves=poisson.solves,
+                     flux_block_steps=self._block_steps,
                      cg_iterations=np.asarray(poisson.iterations, dtype=np.int64),
                      cg_residuals=np.asarray(poisson.residuals, dtype=np.float64))
         state.update({f"outlet_{k}": v for k, v in self.outlet.state_dict().items()})
@@ -243,6 +259,7 @@ class Simulation:
             array.assign(saved)
         fluid, poisson = self.fluid.state, self.fluid.poisson
         fluid.time_s, fluid.step = float(state["time_s"]), int(state["step"])
+        self._block_steps = int(state["flux_block_steps"])
         poisson.solves = int(state["poisson_solves"])
         poisson.iterations = [int(n) for n in state["cg_iterations"]]
         poisson.residuals = [float(r) for r in state["cg_residuals"]]
