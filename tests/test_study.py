@@ -168,6 +168,9 @@ def test_write_scenes_then_a_run_by_hand_is_read_back(tmp_path, capsys):
     _fake_run(out / "runs" / "ref" / "simulate", lambda t: np.sin(100 * t), scene_hash=written.hash)
     assert done_record(out / "runs" / "ref", written.hash)["status"] == "ok"
     assert done_record(out / "runs" / "coarse_dt", "other") is None
+    # a run made when the scene hashed otherwise (another zfwarp): rerun, except to remake a chart
+    assert done_record(out / "runs" / "ref", "an older hash") is None
+    assert done_record(out / "runs" / "ref", "an older hash", any_hash=True)["status"] == "ok"
 
 
 def test_stability_chart_renders(tmp_path):

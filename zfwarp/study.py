@@ -77,7 +77,10 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
         if v.point is None:
             continue
         point_dir = out / "runs" / v.label
-        earlier = done_record(point_dir, v.point.hash)
+        earlier = done_record(point_dir, v.point.hash, any_hash=chart_only)
+        if earlier is not None and earlier.get("scene_hash") != v.point.hash:
+            print(f"  {v.label}: read back from a run whose scene hash differs ({earlier.get('scene_hash')}: "
+                  "made by another version of zfwarp or scene)", flush=True)
         if earlier is not None or chart_only:
             records[v.label] = earlier or {"status": "not run", "error": "not run (--chart-only)"}
             continue

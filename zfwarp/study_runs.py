@@ -35,15 +35,18 @@ def _prune(run_dir: Path) -> None:
     shutil.rmtree(run_dir / "vtk", ignore_errors=True)
 
 
-def done_record(point_dir: Path, scene_hash: str) -> dict | None:
-    """The record of a run of this very scene made before (result.json, or a summary.json with its hash)."""
+def done_record(point_dir: Path, scene_hash: str, any_hash: bool = False) -> dict | None:
+    """The record of a run of this very scene made before (result.json, or a summary.json with its hash).
+
+    ``any_hash``: the record whatever scene hash it has (remaking a chart from runs made by a zfwarp
+    whose scenes hash differently, e.g. before an option was added)."""
     result = point_dir / RESULT
     if result.is_file():
         record = json.loads(result.read_text())
-        if record.get("scene_hash") == scene_hash and record.get("status") in ("ok", "unstable"):
+        if (any_hash or record.get("scene_hash") == scene_hash) and record.get("status") in ("ok", "unstable"):
             return record
     summary = point_dir / SIMULATE_DIR / "summary.json"
-    if summary.is_file() and json.loads(summary.read_text()).get("scene_hash") == scene_hash:
+    if summary.is_file() and (any_hash or json.loads(summary.read_text()).get("scene_hash") == scene_hash):
         record = {"status": "ok", "returncode": 0, "scene_hash": scene_hash, "process_wall_s": None,
                   "error": "", "adopted": True}
         (point_dir / RESULT).write_text(json.dumps(record, indent=1))
