@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 from zfwarp.boundary.config import InletConfig
-from zfwarp.boundary.reconstruction import SHIPPED, TARGETS, evaluate, ventricular_shape_mmhg
+from zfwarp.boundary.reconstruction import SHIPPED, TARGETS, csv_text, evaluate, ventricular_shape_mmhg
 from zfwarp.boundary.waveform import (cosine_bump, cosine_bump_transform, load_waveform,
                                       piecewise_linear_fourier, read_coefficient_file, waveform_from_trace)
 from zfwarp.config import parse_section
@@ -189,7 +189,15 @@ def test_inlet_config_and_the_shipped_reconstruction():
     wave = cfg.build()
     assert wave.n_terms == 600 and wave.period_s == 0.32
     text = open(cfg.waveform_file).read()
-    assert text.startswith("# RECONSTRUCTION, NOT MEASURED DATA.")
+    assert text.startswith("# RECONSTRUCTION, NOT MEASURED DATA.\n# CALIBRATED against the FSI")
+    # the default curve is the reconstruction's formula with the two calibrated values of its header
+    import dataclasses
+
+    calibrated = dataclasses.replace(SHIPPED, p_sys_mmhg=2.3862, t_relax_s=0.1445)
+    rows = [line for line in text.splitlines() if line and not line.startswith("#")]
+    expected = [line for line in csv_text(calibrated, evaluate(calibrated)).splitlines()
+                if line and not line.startswith("#")]
+    assert rows == expected
     # the shipped file is what the generator writes (reproducible), and meets its calibration targets
     e = evaluate(SHIPPED)
     assert e["stroke_volume_nl"] == pytest.approx(TARGETS["stroke_volume_nl"], rel=1e-3)

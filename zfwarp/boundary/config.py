@@ -19,7 +19,7 @@ from .waveform import FourierWaveform, load_waveform
 class InletConfig:
     """Scene block ``[inlet]``: the ventricular pressure P_V(t) (fsi.md section 6)."""
 
-    waveform_file: str = option("configs/ventricular_pressure_reconstruction.csv",
+    waveform_file: str = option("configs/ventricular_pressure_calibrated.csv",
                                 doc="CSV trace (t_s, p_mmhg) or the authors' Fourier coefficient file; a "
                                     "relative path from the working directory, else from the scene file's "
                                     "folder or the one above it")

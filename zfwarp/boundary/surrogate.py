@@ -193,9 +193,9 @@ def main(argv=None) -> int:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s)
     prm, numbers = calibrate(law)
-    text = reconstruction.csv_text(prm, reconstruction.evaluate(prm))
+    first, rest = reconstruction.csv_text(prm, reconstruction.evaluate(prm)).split("\n", 1)
     head = header_lines(law, str(args.timeseries), prm, numbers)
-    args.out.write_text("\n".join(head) + "\n" + text)
+    args.out.write_text("\n".join([first, *head]) + "\n" + rest)  # it stays a reconstruction: say so first
     print(f"wrote {args.out}")
     print("\n".join(line[1:] for line in head[1:]))
     return 0
