@@ -192,12 +192,20 @@ def test_inlet_config_and_the_shipped_reconstruction():
     assert text.startswith("# RECONSTRUCTION, NOT MEASURED DATA.\n# CALIBRATED against the FSI")
     # the default curve is the reconstruction's formula with the two calibrated values of its header
     import dataclasses
+    import re
 
-    calibrated = dataclasses.replace(SHIPPED, p_sys_mmhg=2.3862, t_relax_s=0.1445)
-    rows = [line for line in text.splitlines() if line and not line.startswith("#")]
-    expected = [line for line in csv_text(calibrated, evaluate(calibrated)).splitlines()
-                if line and not line.startswith("#")]
-    assert rows == expected
+    p_sys, t_relax = re.search(r"moved: p_sys_mmhg = ([\d.]+), t_relax_s = ([\d.]+)", text).groups()
+    calibrated = dataclasses.replace(SHIPPED, p_sys_mmhg=float(p_sys), t_relax_s=float(t_relax))
+    assert calibrated.p_sys_mmhg == pytest.approx(2.3862, abs=1e-4)  # the values docs/boundary.md gives
+    assert calibrated.t_relax_s == pytest.approx(0.1445, abs=1e-4)
+
+    def rows(csv):
+        return np.array([[float(v) for v in line.split(",")] for line in csv.splitlines()
+                         if line and not line.startswith(("#", "t_s"))])
+
+    shipped, expected = rows(text), rows(csv_text(calibrated, evaluate(calibrated)))
+    assert shipped.shape == expected.shape
+    np.testing.assert_allclose(shipped, expected, rtol=0, atol=2e-6)  # 6 decimals in the file
     # the shipped file is what the generator writes (reproducible), and meets its calibration targets
     e = evaluate(SHIPPED)
     assert e["stroke_volume_nl"] == pytest.approx(TARGETS["stroke_volume_nl"], rel=1e-3)

@@ -173,7 +173,7 @@ def header_lines(law: ValveLaw, source: str, prm, numbers: dict) -> list[str]:
              f"#   valve law fitted to its first cycle: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
              f"dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
              f"{law.closing_resistance_dyn_s_cm5:.4g} dyn s/cm^5 for {law.closing_volume_ml * 1e6:.3g} nl",
-             f"#   moved: p_sys_mmhg = {prm.p_sys_mmhg:.5g}, t_relax_s = {prm.t_relax_s:.5g} (the rest as shipped);",
+             f"#   moved: p_sys_mmhg = {prm.p_sys_mmhg:.9g}, t_relax_s = {prm.t_relax_s:.9g} (the rest as shipped);",
              "#   surrogate's second cycle (paper in brackets):"]
     for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s",
                 "gradient_peak_mmhg"):
