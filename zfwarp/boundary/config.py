@@ -71,7 +71,8 @@ class OutletConfig:
     t_on_fraction: float = option(0.25, doc="t_on, end of the start-up ramp, as a fraction of the cycle", ge=0.0)
     equal_fraction: float = option(0.1, doc="P_out = P_V until equal_fraction t_on", ge=0.0, lt=1.0)
     update_every_steps: int = option(1, doc="advance the RCR once every this many steps, with the mean outlet "
-                                     "flux over them (the outlet pressure then lags by up to that many steps)", ge=1)
+                                     "flux over them (the outlet pressure then lags by up to that many steps, "
+                                     "and the recorded fluxes are the last block's means)", ge=1)
 
     def __post_init__(self):
         if self.parameters == "given" and (self.c_cm5_dyn <= 0.0 or self.r_d_dyn_s_cm5 <= 0.0):
