@@ -70,6 +70,22 @@ def test_bench_only_ib_times_both_spreadings_without_the_fluid(tmp_path, run_mod
         assert difference < 1e-5  # float32
 
 
+def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module):
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
+    path = tmp_path / "bench.json"
+    result = run_module("zfwarp.bench", "--only", "step", "--scene", str(scene), "--repeat", "2", "--json", str(path))
+    assert result.returncode == 0, result.stderr
+    rows = {r["name"]: r["ms"] for r in json.loads(path.read_text())["rows"]}
+    assert set(rows) == {"copy", "fsi_step", "fluid_step", "structure_forces", "spread", "interpolate",
+                         "boundary_fluxes"}
+    # the coupled step holds a fluid step, a spreading and (midpoint) two interpolations
+    assert rows["fsi_step"] > rows["fluid_step"] + rows["spread"]
+    missing = run_module("zfwarp.bench", "--only", "step")
+    assert missing.returncode == 2 and "--scene" in missing.stderr and "Traceback" not in missing.stderr
+
+
 def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_path, run_module):
     """A speed bound below what the duct reaches trips the monitor: exit 3, one line naming the
     step, time and quantity, the last good state on disk, and no sample past it in the series."""

@@ -47,10 +47,12 @@ def _parse(argv):
     parser.add_argument("--repeat", type=int, default=0, help="timed repetitions (default 50 CUDA, 5 CPU)")
     parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
-    parser.add_argument("--only", choices=("ib", "poisson"), help="ib: only the copy and the immersed-boundary rows "
-                        "(no fluid solver is built); poisson: only the copy and the pressure solver rows")
+    parser.add_argument("--only", choices=("ib", "poisson", "step"), help="ib: only the copy and the "
+                        "immersed-boundary rows (no fluid solver is built); poisson: only the copy and the pressure "
+                        "solver rows; step: a scene's whole FSI step and its phases (needs --scene)")
     parser.add_argument("--scene", type=Path, help="with --only poisson: the pressure system of this scene file "
-                        "(its grid, lumens, solid cells, rtol) instead of the bench scene")
+                        "(its grid, lumens, solid cells, rtol) instead of the bench scene; with --only step: the "
+                        "scene whose step is timed (its structure built from [valve] or read from [ib] model_file)")
     parser.add_argument("--points", help="the IB rows' point counts as N,N,... (default 100000,600000 on CUDA, "
                         "10000 on the CPU)")
     args = parser.parse_args(argv)
@@ -72,7 +74,9 @@ def _parse(argv):
         args.cells = cells
     if args.repeat < 0:
         raise ConfigError(f"--repeat {args.repeat}: expected a number of repetitions >= 1 (0: the default)")
-    if args.scene is not None and args.only != "poisson":
+    if args.only == "step" and args.scene is None:
+        raise ConfigError("--only step: expected --scene FILE, the scene whose step to time")
+    if args.scene is not None and args.only not in ("poisson", "step"):
         raise ConfigError(f"--scene {args.scene}: only with --only poisson")
     prepare_output_file(args.json, "--json", args.overwrite)
     return args
@@ -192,6 +196,42 @@ def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") 
     record(f"pressure_solve{suffix}", ms, iterations * passes * n_cells * word,
            f"{poisson.preconditioner}: random right-hand side, zero start, rtol {poisson.rtol:g}: "
            f"{iterations} iterations")
+
+
+def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) -> None:
+    """A scene's whole FSI step and its phases, each timed alone on the run's own arrays after 20
+    steps from rest: the coupled step, the fluid step (momentum and the warm-started pressure solve),
+    the structure forces, one spreading, one interpolation (the midpoint
+    rule does two a step) and the three boundary fluxes. The phases do not add up to the step
+    exactly: the step also moves the points and, on the GPU, waits for the host between launches."""
+    from .simulate import load_structure
+    from .simulation import Simulation
+
+    model, _ = load_structure(scene)
+    sim = Simulation(scene, device, model)
+    for _ in range(20):
+        sim.step()
+    poisson = sim.fluid.poisson
+    before = len(poisson.iterations)
+    record("fsi_step", timer(sim.step, repeat), None,
+           f"{scene.name}: the whole coupled step, {float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
+    p_v, p_ao, dt = sim.last.p_v_dyn_cm2, sim.last.p_ao_dyn_cm2, sim.dt_s
+    before = len(poisson.iterations)
+    record("fluid_step", timer(lambda: sim.fluid.step(dt, p_v, p_ao), repeat), None,
+           f"momentum, projection, the warm-started pressure solve ({scene.pressure_solver.preconditioner}, "
+           f"{float(np.mean(poisson.iterations[before:])):.1f} iterations, {n_cells} cells)")
+    if sim.integrator is not None:
+        x, coupling, structure = sim.integrator.positions, sim.integrator.coupling, sim.structure
+        forces = structure.compute_forces(x)
+        n = structure.n_points
+        record("structure_forces", timer(lambda: structure.compute_forces(x), repeat), None, f"{n} points")
+        record("spread", timer(lambda: coupling.spread(x, forces, sim.fluid.state.force), repeat), None,
+               f"{scene.ib.delta}, {coupling.spreading}")
+        u = structure.new_points()
+        record("interpolate", timer(lambda: coupling.interpolate(x, sim.fluid.state.velocity, u), repeat), None,
+               f"{scene.ib.delta}; the {scene.ib.scheme} rule does "
+               f"{2 if scene.ib.scheme == 'midpoint' else 1} a step")
+    record("boundary_fluxes", timer(sim.fluxes_ml_s, repeat), None, "inlet, annulus and outlet, read to the host")
 
 
 def tube_lattice(n_points: int, radius_cm: float, z_range_cm, spacing_cm: float):
@@ -371,6 +411,10 @@ def main(argv=None) -> int:
         make, rhs = _pressure_solvers(scene, real, device)
         for preconditioner, suffix in (("jacobi", ""), ("multigrid", "_mg")):
             _bench_pressure(record, timer, make(preconditioner), rhs, repeat, suffix)
+        return _report(args, argv, device, cells, repeat, rows, copy_gbs)
+
+    if args.only == "step":
+        _bench_step(record, timer, load_scene(args.scene), device, repeat, n_cells)
         return _report(args, argv, device, cells, repeat, rows, copy_gbs)
 
     scene = _bench_scene(cells, args.precision)
