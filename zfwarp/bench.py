@@ -161,6 +161,19 @@ def _pressure_solvers(scene, real, device: str):
     return make, rhs
 
 
+def _iteration_ms(timer, poisson, repeat: int) -> float:
+    """One CG iteration of ``poisson``: a block of 10 (a CUDA graph on the GPU), timed, divided by 10."""
+    import warp as wp
+
+    block = 10
+    if poisson.is_cuda:
+        with wp.ScopedCapture(device=poisson.device) as capture:
+            poisson._iterate(block)
+        graph = capture.graph
+        return timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
+    return timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
+
+
 def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") -> None:
     """One CG iteration (a block of 10, a CUDA graph on the GPU) and one full solve from a zero
     guess on ``rhs``, for ``poisson``'s preconditioner; the rows are named with ``suffix``."""
@@ -175,15 +188,7 @@ def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") 
         # coarse levels add about 2 (8 arrays on 1/8 of the cells, summed over the levels)
         shapes = " > ".join("x".join(str(m) for m in shape) for shape in poisson.multigrid.shapes)
         passes, what = 19, f"multigrid V-cycle, {len(poisson._iteration)} kernels: {shapes}"
-    block = 10
-    if poisson.is_cuda:
-        with wp.ScopedCapture(device=poisson.device) as capture:
-            poisson._iterate(block)
-        graph = capture.graph
-        ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
-    else:
-        ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
-    record(f"cg_iteration{suffix}", ms, passes * n_cells * word, what)
+    record(f"cg_iteration{suffix}", _iteration_ms(timer, poisson, repeat), passes * n_cells * word, what)
     values = rhs.astype(np.float32 if word == 4 else np.float64)
 
     def cold_solve():
@@ -425,36 +430,17 @@ def main(argv=None) -> int:
         solver.step(dt, p_in, 0.0)
     poisson = solver.poisson
 
-    # one CG iteration: K1 reads p, writes Ap; K2 reads x, p, r, Ap, writes x, r; K3 reads r, p, writes p
-    block = 10
+    # the CG iteration with other cell counts a thread than the solver's, then its own count and a
+    # full solve from a zero guess (the rows cg_iteration and pressure_solve)
     default_per_thread = poisson.cells_per_thread
     for per_thread in (1, 2, 4, 8):
-        poisson.set_cells_per_thread(per_thread)
-        if is_cuda:
-            with wp.ScopedCapture(device=device) as capture:
-                poisson._iterate(block)
-            graph = capture.graph
-            ms = timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
-        else:
-            ms = timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
-        mark = " (the solver's default)" if per_thread == default_per_thread else ""
-        record("cg_iteration" if per_thread == default_per_thread else f"cg_iteration_x{per_thread}", ms,
-               11 * n_cells * word, f"3 fused kernels, Jacobi, {per_thread} cells a thread{mark}")
+        if per_thread != default_per_thread:
+            poisson.set_cells_per_thread(per_thread)
+            record(f"cg_iteration_x{per_thread}", _iteration_ms(timer, poisson, repeat), 11 * n_cells * word,
+                   f"3 fused kernels, Jacobi, {per_thread} cells a thread")
     poisson.set_cells_per_thread(default_per_thread)
-
-    # a full pressure solve from a zero guess on the right-hand side of a real step
-    rhs = poisson.rhs.numpy().copy()
-    rhs[:] = np.random.default_rng(0).standard_normal(rhs.size)
-
-    def cold_solve():
-        poisson.solution.zero_()
-        poisson.rhs.assign(rhs)
-        poisson.solve()
-
-    ms = timer(cold_solve, max(1, repeat // 10))
-    iterations = poisson.iterations[-1]
-    record("pressure_solve", ms, iterations * 11 * n_cells * word,
-           f"random right-hand side, zero start, rtol {poisson.rtol:g}: {iterations} iterations")
+    rhs = np.random.default_rng(0).standard_normal(poisson.size)
+    _bench_pressure(record, timer, poisson, rhs, repeat)
     make, _ = _pressure_solvers(scene, real, device)
     _bench_pressure(record, timer, make("multigrid"), rhs, repeat, "_mg")
 
