@@ -105,14 +105,9 @@ def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, r
     rcr = rcr or derive_rcr_parameters(**PAPER_INPUTS)
     n = int(round(cycles * prm.cycle_s / dt_s))
     t = np.arange(1, n + 1) * dt_s
-    p_v = reconstruction.smoothed_waveform(prm).pressure_mmhg(t) * DYN_CM2_PER_MMHG
-    p_v_at = dict(zip(np.round(t / dt_s).astype(int).tolist(), p_v.tolist()))
-    first_value = float(reconstruction.smoothed_waveform(prm).pressure_mmhg(np.array([0.0]))[0]) * DYN_CM2_PER_MMHG
-
-    def ventricle(time_s):  # the start-up asks for P_V at t and at t_eq (both on the step grid)
-        return p_v_at.get(int(round(time_s / dt_s)), first_value)
-
-    outlet = RCROutlet(rcr, t_on_s=prm.cycle_s / 4.0, p_ventricle=ventricle)
+    wave = reconstruction.smoothed_waveform(prm)
+    p_v = wave.pressure_dyn_cm2(t)
+    outlet = RCROutlet(rcr, t_on_s=prm.cycle_s / 4.0, p_ventricle=wave.pressure_dyn_cm2)
     p_out, q = np.empty(n), np.empty(n)
     returned_ml = law.closing_volume_ml  # closed at rest
     for i in range(n):
