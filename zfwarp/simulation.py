@@ -133,6 +133,7 @@ class Simulation:
         self.outlet_every_steps = scene.outlet.update_every_steps if scene.outlet is not None else 1
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
+        self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
         planes = ((INLET, 0, self.fluid.boundary.lumen_lo), (VALVE, self.valve_plane, self._ring_mask()),
                   (OUTLET, grid.shape[2], self.fluid.boundary.lumen_hi))
         self._flux_masks = [wp.array(mask.astype(np.int32), dtype=wp.int32, device=device) for _, _, mask in planes]
@@ -190,12 +191,12 @@ class Simulation:
     def fluxes_ml_s(self) -> tuple[float, float, float]:
         """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
         the block's running sums are left as they are."""
-        sums = wp.zeros_like(self._fluxes)
+        self._probe.zero_()
         for cmd in self._flux_launches:
-            cmd.set_param_by_name("out", sums)
+            cmd.set_param_by_name("out", self._probe)
             cmd.launch()
             cmd.set_param_by_name("out", self._fluxes)
-        return tuple(float(q) for q in sums.numpy())
+        return tuple(float(q) for q in self._probe.numpy())
 
     def _ring_mask(self) -> np.ndarray:
         grid = self.fluid.grid
