@@ -17,7 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-SIMULATE_DIR = "simulate"
+from .sweep_tasks import SIMULATE_DIR
+
 RESULT = "result.json"
 _BULKY = ("checkpoint_*.h5", "fields.h5", "last_good_state.h5", "model.h5", "structure.h5")
 _UNSTABLE_AT = re.compile(r"unstable at step (\d+), t = ([0-9.eE+-]+) s")
