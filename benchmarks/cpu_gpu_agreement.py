@@ -4,6 +4,9 @@ state; compare two saves.
     python benchmarks/cpu_gpu_agreement.py run --config SCENE --device cuda --steps 200 --model MODEL.h5 --out gpu.npz
     python benchmarks/cpu_gpu_agreement.py compare cpu.npz gpu.npz
 
+``--graph off`` runs the steps launched kernel by kernel instead of as one captured graph each
+(the default where the scene allows it), so that the two ways can be compared on one device too.
+
 The structure is built once (here) and carried as MODEL.h5, so both devices start from the same
 points to the last bit. What is compared: the face velocities, the pressure and the points'
 displacement over the run (the points themselves agree trivially), each as max |a - b| / max |a|.
@@ -34,7 +37,7 @@ def run(args) -> int:
     else:
         model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
         save_h5(model, args.model)
-    sim = Simulation(scene, args.device, model)
+    sim = Simulation(scene, args.device, model, graph={"auto": None, "on": True, "off": False}[args.graph])
     start = sim.positions_numpy()
     started = time.perf_counter()
     iterations = [sim.step().cg_iterations for _ in range(args.steps)]
@@ -42,7 +45,7 @@ def run(args) -> int:
     state = sim.state_arrays()
     state["displacement_cm"] = state.pop("points_cm") - start
     np.savez(args.out, **state)
-    print(json.dumps(dict(device=args.device, steps=args.steps, seconds=round(seconds, 3),
+    print(json.dumps(dict(device=args.device, graph=sim.graph, steps=args.steps, seconds=round(seconds, 3),
                           cg_iterations_mean=float(np.mean(iterations)), time_s=sim.time_s)))
     return 0
 
@@ -68,6 +71,8 @@ def main(argv=None) -> int:
     r.add_argument("--device", default="cpu")
     r.add_argument("--steps", type=int, default=200)
     r.add_argument("--model", type=Path, required=True, help="the structure: read if it exists, else built and written")
+    r.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
+                   help="each step one captured graph (as python -m zfwarp.simulate --graph)")
     r.add_argument("--out", type=Path, required=True)
     c = sub.add_parser("compare")
     c.add_argument("a", type=Path)

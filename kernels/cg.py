@@ -36,7 +36,10 @@ RZ = 1
 RZ_NEW = 2
 RR = 3
 BB = 4
-N_SLOTS = 5
+ITERATIONS = 5  # iterations of the solve so far (a float64, as the other slots)
+N_SLOTS = 6
+# columns of the solve log (``cg_log``)
+LOG_ITERATIONS, LOG_RR, LOG_BB = 0, 1, 2
 
 
 @wp.struct
@@ -235,6 +238,43 @@ def cg_direction(
         if c < loop.size:
             rc = r[c]
             p[c] = rc / type(rc)(jacobi_divisor(int(loop.code[c]))) + type(rc)(beta) * p[c]
+
+
+@wp.kernel
+def cg_check(s: wp.array(dtype=wp.float64), rtol_sq: wp.float64, max_iterations: int, add_iterations: int,
+             more: wp.array(dtype=wp.int32), trivial: wp.array(dtype=wp.int32)):
+    """After ``add_iterations`` iterations (0 after the start): more = 1 while the solve must go on
+    (r.r > rtol^2 b.b, both finite, b != 0 and the cap not reached); trivial = 1 when b = 0.
+
+    The solve's loop reads ``more`` on the device (``wp.capture_while``), so a solve needs no host
+    round trip and a whole time step can be one CUDA graph; the host reads the outcome afterwards."""
+    iterations = s[ITERATIONS] + wp.float64(add_iterations)
+    s[ITERATIONS] = iterations
+    rr = s[RR]
+    bb = s[BB]
+    go = 1
+    if not (wp.isfinite(rr) and wp.isfinite(bb)):
+        go = 0
+    elif bb == wp.float64(0.0):
+        go = 0
+    elif rr <= rtol_sq * bb:
+        go = 0
+    elif iterations >= wp.float64(max_iterations):
+        go = 0
+    more[0] = go
+    trivial[0] = wp.where(bb == wp.float64(0.0), 1, 0)
+
+
+@wp.kernel
+def cg_log(s: wp.array(dtype=wp.float64), log: wp.array2d(dtype=wp.float64), count: wp.array(dtype=wp.int32)):
+    """Append the finished solve's iterations, r.r and b.b to ``log`` (rows past its end are counted,
+    not written: the host reads the log before it fills)."""
+    c = count[0]
+    if c < log.shape[0]:
+        log[c, LOG_ITERATIONS] = s[ITERATIONS]
+        log[c, LOG_RR] = s[RR]
+        log[c, LOG_BB] = s[BB]
+    count[0] = c + 1
 
 
 declare_real_overloads(pressure_apply, cg_start, cg_apply, cg_update, cg_direction)

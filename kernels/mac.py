@@ -269,19 +269,20 @@ def pressure_rhs(
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     div_scale: Any,
-    p_lo: Any,
-    p_hi: Any,
+    lumen_pressure: wp.array(dtype=Any),
     rhs: wp.array(dtype=Any),
 ):
-    """rhs = -div_scale * h div(u*) + 2 P on lumen faces, div_scale = rho h / dt (flat cells)."""
+    """rhs = -div_scale * h div(u*) + 2 P on lumen faces, div_scale = rho h / dt (flat cells);
+    ``lumen_pressure`` = (P at the z = 0 lumen, P at the top one), read on the device so that a
+    captured step takes each step's pressures without being captured again."""
     i, j, k = wp.tid()
     out = -div_scale * net_outflow(u, v, w, i, j, k)
     lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
-    two = type(p_lo)(2.0)
+    two = type(div_scale)(2.0)
     if lumen[0] != 0:
-        out = out + two * p_lo
+        out = out + two * lumen_pressure[0]
     if lumen[1] != 0:
-        out = out + two * p_hi
+        out = out + two * lumen_pressure[1]
     rhs[flat(i, j, k, n)] = out
 
 
@@ -294,23 +295,23 @@ def project(
     lumen_hi: wp.array2d(dtype=wp.int32),
     flags: wp.array3d(dtype=wp.uint8),
     p: wp.array3d(dtype=Any),
-    p_lo: Any,
-    p_hi: Any,
+    lumen_pressure: wp.array(dtype=Any),
     grad_scale: Any,
     q: wp.array3d(dtype=Any),
 ):
-    """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P."""
+    """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P
+    (``lumen_pressure`` as in ``pressure_rhs``)."""
     i, j, k = wp.tid()
     idx = wp.vec3i(i, j, k)
     if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
-        q[i, j, k] = type(p_lo)(0.0)
+        q[i, j, k] = type(grad_scale)(0.0)
         return
-    two = type(p_lo)(2.0)
-    dp = p_lo
+    two = type(grad_scale)(2.0)
+    dp = type(grad_scale)(0.0)
     if idx[a] == 0:
-        dp = two * (p[i, j, k] - p_lo)
+        dp = two * (p[i, j, k] - lumen_pressure[0])
     elif idx[a] == n[a]:
-        dp = two * (p_hi - p[i, j, k - 1])
+        dp = two * (lumen_pressure[1] - p[i, j, k - 1])
     else:
         lo = shifted(idx, a, -1)
         dp = p[i, j, k] - p[lo[0], lo[1], lo[2]]

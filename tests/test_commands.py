@@ -78,10 +78,11 @@ def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module
     result = run_module("zfwarp.bench", "--only", "step", "--scene", str(scene), "--repeat", "2", "--json", str(path))
     assert result.returncode == 0, result.stderr
     rows = {r["name"]: r["ms"] for r in json.loads(path.read_text())["rows"]}
-    assert set(rows) == {"copy", "fsi_step", "fluid_step", "structure_forces", "spread", "interpolate",
-                         "boundary_fluxes"}
-    # the coupled step holds a fluid step, a spreading and (midpoint) two interpolations
-    assert rows["fsi_step"] > rows["fluid_step"] + rows["spread"]
+    assert set(rows) == {"copy", "fsi_step", "fsi_step_launched", "fluid_step", "structure_forces", "spread",
+                         "interpolate", "boundary_fluxes"}
+    # the coupled step holds a fluid step, a spreading and (midpoint) two interpolations, captured or not
+    for step in ("fsi_step", "fsi_step_launched"):
+        assert rows[step] > rows["fluid_step"] + rows["spread"]
     missing = run_module("zfwarp.bench", "--only", "step")
     assert missing.returncode == 2 and "--scene" in missing.stderr and "Traceback" not in missing.stderr
 

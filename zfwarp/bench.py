@@ -208,18 +208,25 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
     steps from rest: the coupled step, the fluid step (momentum and the warm-started pressure solve),
     the structure forces, one spreading, one interpolation (the midpoint
     rule does two a step) and the three boundary fluxes. The phases do not add up to the step
-    exactly: the step also moves the points and, on the GPU, waits for the host between launches."""
+    exactly: the step also moves the points and, on the GPU, waits for the host between launches. The
+    step is timed twice where it can be captured: as one graph (``fsi_step``) and launched kernel by
+    kernel (``fsi_step_launched``, the arrays the phases are timed on)."""
     from .simulate import load_structure
     from .simulation import Simulation
 
     model, _ = load_structure(scene)
-    sim = Simulation(scene, device, model)
-    for _ in range(20):
-        sim.step()
-    poisson = sim.fluid.poisson
-    before = len(poisson.iterations)
-    record("fsi_step", timer(sim.step, repeat), None,
-           f"{scene.name}: the whole coupled step, {float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
+    for graph in (True, False):
+        sim = Simulation(scene, device, model, graph=None if graph else False)
+        if graph and not sim.graph:
+            continue
+        for _ in range(20):
+            sim.step()
+        poisson = sim.fluid.poisson
+        before = len(poisson.iterations)
+        how = "one captured graph a step" if graph else "launched kernel by kernel"
+        record("fsi_step" if graph else "fsi_step_launched", timer(sim.step, repeat), None,
+               f"{scene.name}: the whole coupled step, {how}, "
+               f"{float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
     p_v, p_ao, dt = sim.last.p_v_dyn_cm2, sim.last.p_ao_dyn_cm2, sim.dt_s
     before = len(poisson.iterations)
     record("fluid_step", timer(lambda: sim.fluid.step(dt, p_v, p_ao), repeat), None,

@@ -63,3 +63,38 @@ class RecordedLaunches:
         for name, value in scalars.items():
             command.set_param_by_name(name, value)
         command.launch()
+
+
+class HostValues:
+    """A few host numbers written into a small device array every step without waiting for the
+    device: on the CPU straight into its memory; on CUDA through a ring of pinned host slots, each
+    copied asynchronously and reused only once its copy has run (an event per slot), so the host can
+    run up to ``slots`` steps ahead of the device."""
+
+    def __init__(self, dest: wp.array, slots: int = 8):
+        self.dest = dest
+        self.is_cuda = dest.device.is_cuda
+        if not self.is_cuda:
+            self._view = dest.numpy()  # the array's own memory
+            return
+        n = dest.shape[0]
+        self._host = wp.zeros(slots * n, dtype=dest.dtype, device="cpu", pinned=True)
+        self._host_view = self._host.numpy().reshape(slots, n)
+        self._events = [wp.Event(dest.device) for _ in range(slots)]
+        self._recorded = [False] * slots
+        self._slot = 0
+        self._stream = wp.get_stream(dest.device)
+
+    def write(self, values) -> None:
+        if not self.is_cuda:
+            self._view[:] = values
+            return
+        slot = self._slot
+        if self._recorded[slot]:
+            wp.synchronize_event(self._events[slot])
+        n = self.dest.shape[0]
+        self._host_view[slot] = values
+        wp.copy(self.dest, self._host, src_offset=slot * n, count=n)
+        self._stream.record_event(self._events[slot])
+        self._recorded[slot] = True
+        self._slot = (slot + 1) % len(self._events)

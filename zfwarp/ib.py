@@ -280,6 +280,13 @@ class IBIntegrator:
 
     def step(self, dt_s: float, p_lo_dyn_cm2: float, p_hi_dyn_cm2: float) -> int:
         """One coupled step; returns the pressure solve's CG iterations."""
+        self.fluid.set_lumen_pressures(p_lo_dyn_cm2, p_hi_dyn_cm2)
+        self.enqueue_step(dt_s)
+        self.account_step(dt_s)
+        return self.fluid.poisson.finish()
+
+    def enqueue_step(self, dt_s: float) -> None:
+        """The device work of a coupled step (as ``FluidSolver.enqueue_step``: capturable)."""
         s, c, fluid = self.structure, self.coupling, self.fluid
         r = s.real
         x = s.positions
@@ -295,15 +302,17 @@ class IBIntegrator:
         else:
             where = x
         c.spread(where, s.compute_forces(where), fluid.state.force)
-        iterations = fluid.step(dt_s, p_lo_dyn_cm2, p_hi_dyn_cm2)
+        fluid.enqueue_step(dt_s)
         c.interpolate(where, velocity, self._u_new)
         if self.scheme == "midpoint":
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
         else:
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(dt_s), x], a=r(dt_s))
+
+    def account_step(self, dt_s: float) -> None:
+        self.fluid.account_step(dt_s)
         self.time_s += dt_s
-        return iterations
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         """The device arrays a restart restores (the scalar is ``time_s``): the points' positions; the

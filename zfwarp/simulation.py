@@ -8,6 +8,10 @@ One step t_n -> t_n + dt:
 2. The coupled IB step (or the fluid step alone).
 3. The fluxes through the inlet lumen, the annulus ring (z = 0) and the outlet lumen, summed on
    the device in float64; the RCR advances by backward Euler with the outlet flux (fsi.md 5).
+
+Steps 2 and 3 are device work only (``enqueue_step``), so that on the GPU a step can be one CUDA
+graph: the host's part of a step is then the two pressures, one graph launch and, once a block,
+the read-back of the fluxes and of the pressure solves' outcome.
 """
 
 from __future__ import annotations
@@ -93,9 +97,11 @@ def leaflet_tissue_volume_cm3(model, thickness_cm: float) -> float:
 class Simulation:
     """Owns the solvers and the boundary models of one scene; ``step()`` advances everything."""
 
-    def __init__(self, scene, device: str, model=None):
+    def __init__(self, scene, device: str, model=None, graph: bool | None = None):
         """``model``: the structure (a zfwarp.valve StructureModel or an ib.LagrangianBody) when the
-        scene has an [ib] block; the caller loads or builds it."""
+        scene has an [ib] block; the caller loads or builds it. ``graph``: from the second step on,
+        every step is one captured graph (a CUDA graph on the GPU), replayed (see ``step``); None:
+        wherever the scene and the device allow it (``graph_obstacle``)."""
         self.scene = scene
         self.device = device
         self.dt_s = scene.time.dt_s
@@ -131,6 +137,12 @@ class Simulation:
         # the fluxes are summed on the device over a block of steps and read once a block: the RCR
         # advances once a block (one host read a block instead of one a step)
         self.outlet_every_steps = scene.outlet.update_every_steps if scene.outlet is not None else 1
+        self.fluid.poisson.set_log_capacity(self.outlet_every_steps)
+        obstacle = self.graph_obstacle()
+        if graph and obstacle:
+            raise ConfigError(f"{scene.source}: a captured step (--graph on) needs {obstacle}")
+        self.graph = not obstacle if graph is None else graph
+        self._graph = None
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
@@ -172,21 +184,52 @@ class Simulation:
 
     # -- the step ---------------------------------------------------------------------------------
     def step(self) -> StepRecord:
+        """One step. With ``graph``, the device work of every step after the first (whose advection
+        weights differ) is captured once and replayed: the lumen pressures are device values set
+        before each replay, the solve's loop runs on the device, and the host reads the CG outcome
+        and the fluxes once a block of ``outlet_every_steps`` steps (without a graph, the CG outcome
+        every step)."""
         dt = self.dt_s
         p_v = self.inlet.pressure_dyn_cm2(self.time_s + dt)
         p_ao = self.outlet.outlet_pressure_dyn_cm2()
-        iterations = self.stepper.step(dt, p_v, p_ao)
-        for cmd in self._flux_launches:
-            cmd.launch()
+        self.fluid.set_lumen_pressures(p_v, p_ao)
+        if self._graph is not None:
+            wp.capture_launch(self._graph)
+        elif self.graph and self.step_count >= 1:
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._enqueue_step(dt)
+            self._graph = capture.graph
+            wp.capture_launch(self._graph)
+        else:
+            self._enqueue_step(dt)
+        self.stepper.account_step(dt)
+        iterations = self.last.cg_iterations if self.graph else self.fluid.poisson.finish()
         self._block_steps += 1
         q_in, q_valve, q_out = self.last.q_inlet_ml_s, self.last.q_valve_ml_s, self.last.q_outlet_ml_s
         if self._block_steps == self.outlet_every_steps:
             q_in, q_valve, q_out = (float(q) / self._block_steps for q in self._fluxes.numpy())
+            if self.graph:
+                iterations = self.fluid.poisson.finish()
             self.outlet.advance(self._block_steps * dt, q_out)
             self._fluxes.zero_()
             self._block_steps = 0
         self.last = StepRecord(iterations, p_v, p_ao, q_in, q_valve, q_out)
         return self.last
+
+    def graph_obstacle(self) -> str | None:
+        """What keeps this scene's step from being captured, or None."""
+        if self.fluid.poisson.singular:
+            return "a pressure system with a lumen (a closed box removes the mean on the host)"
+        if self.integrator is not None and self.integrator.coupling.spreading != "atomic":
+            return "[ib] spreading = 'atomic' (the gather's sort synchronises with the host)"
+        if wp.get_device(self.device).is_cuda and not wp.is_conditional_graph_supported():
+            return "CUDA 12.4 or newer for the solve's loop on the device (conditional graph nodes)"
+        return None
+
+    def _enqueue_step(self, dt_s: float) -> None:
+        self.stepper.enqueue_step(dt_s)
+        for cmd in self._flux_launches:
+            cmd.launch()
 
     def fluxes_ml_s(self) -> tuple[float, float, float]:
         """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
@@ -235,6 +278,7 @@ class Simulation:
         precision and Python numbers. ``load_state_dict`` puts it back, after which the run goes on
         bit for bit as if never stopped (on the CPU; docs/checkpoints.md)."""
         fluid, poisson = self.fluid.state, self.fluid.poisson
+        poisson.finish()  # the outcome of solves the host has not read yet (mid-block, with a graph)
         state = {name: a.numpy() for name, a in self._device_state().items()}
         state.update(time_s=fluid.time_s, step=fluid.step, poisson_solves=poisson.solves,
                      flux_block_steps=self._block_steps,
@@ -268,3 +312,4 @@ class Simulation:
         self.last = StepRecord(**{f.name: state[f"last_{f.name}"] for f in dataclasses.fields(StepRecord)})
         if self.integrator is not None:
             self.integrator.time_s = float(state["ib_time_s"])
+        self._graph = None  # captured for the step count it had

@@ -84,6 +84,10 @@ class PressureSolver:
         self._r, self._p, self._ap = vector(), vector(), vector()
         self._s = wp.zeros(cg.N_SLOTS, dtype=wp.float64, device=device)
         self._codes = wp.zeros(self.size, dtype=wp.uint8, device=device)
+        self._more = wp.zeros(1, dtype=wp.int32, device=device)
+        self._trivial = wp.zeros(1, dtype=wp.int32, device=device)
+        self._check = wp.launch(cg.cg_check, dim=1, device=device, record_cmd=True,
+                                inputs=[self._s, wp.float64(rtol * rtol), max_iterations, 0, self._more, self._trivial])
         if flags is None:
             flags = wp.full(grid.shape, FLUID, dtype=wp.uint8, device=device)
         wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, flags, self._codes])
@@ -97,6 +101,14 @@ class PressureSolver:
                                                         else DEFAULT_CELLS_PER_THREAD_CPU))
         self.iterations: list[int] = []
         self.residuals: list[float] = []
+        self.set_log_capacity(1)
+
+    def set_log_capacity(self, solves: int) -> None:
+        """How many solves may be enqueued between two ``finish`` calls (the solve log's rows)."""
+        self._log = wp.zeros((max(1, solves), 3), dtype=wp.float64, device=self.device)
+        self._log_count = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self._log_launch = wp.launch(cg.cg_log, dim=1, inputs=[self._s, self._log, self._log_count],
+                                     device=self.device, record_cmd=True)
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         """The device arrays a restart restores besides ``solution`` (the fluid's pressure): the
@@ -145,10 +157,14 @@ class PressureSolver:
         for _ in range(count):
             for cmd in self._iteration:
                 cmd.launch()
+        self._check.set_param_by_name("add_iterations", count)
+        self._check.launch()
 
     def _iterate_block(self) -> None:
-        """``check_every`` iterations: replayed from a CUDA graph on the GPU."""
-        if not self.is_cuda:
+        """``check_every`` iterations and the check: replayed from a CUDA graph on the GPU (inside a
+        capture of a whole step they are launched into that graph instead)."""
+        device = wp.get_device(self.device)
+        if not self.is_cuda or device.is_capturing:
             self._iterate(self.check_every)
             return
         if self._graph is None:
@@ -157,46 +173,60 @@ class PressureSolver:
             self._graph = capture.graph
         wp.capture_launch(self._graph)
 
-    def solve(self) -> int:
-        """Solve in place; returns the number of CG iterations."""
+    def enqueue(self) -> None:
+        """The device work of a solve, in place: no host synchronisation, so that it can be captured
+        in a graph. The loop over blocks of ``check_every`` iterations runs while ``cg_check`` says
+        so (``wp.capture_while``: on the device inside a graph, else by reading one int a block).
+        ``finish`` reads the outcome."""
         if self.singular:
             self._remove_mean(self.rhs)
         if self.previous is not None:
             if self.solves == 0:
                 wp.copy(self.previous, self.solution)
             wp.launch(arrays.extrapolate, dim=self.size, device=self.device, inputs=[self.solution, self.previous])
-        self.solves += 1
         self._s.zero_()
         for cmd in self._start:
             cmd.launch()
         if self.multigrid is not None:
             wp.copy(self._p, self._z)
-        iterations = 0
-        while True:
-            s = self._s.numpy()
-            rr, bb = float(s[cg.RR]), float(s[cg.BB])
+        self._check.set_param_by_name("add_iterations", 0)
+        self._check.launch()
+        wp.capture_while(self._more, self._iterate_block)
+        wp.capture_if(self._trivial, self.solution.zero_)  # b = 0: the answer is 0, whatever the start
+        if self.singular:
+            self._remove_mean(self.solution)
+        self._log_launch.launch()
+
+    def finish(self) -> int:
+        """Read the outcome of every solve enqueued since the last call, keep each one's iterations
+        and relative residual, and return the last one's iterations. A residual that is not finite,
+        or the iteration cap reached above rtol, is a SolverError."""
+        count = int(self._log_count.numpy()[0])
+        if count > self._log.shape[0]:
+            raise RuntimeError(f"pressure solver: {count} solves between two reads, more than the log's "
+                               f"{self._log.shape[0]} (log_capacity)")
+        log = self._log.numpy()[:count]
+        self._log_count.zero_()
+        for iterations, rr, bb in log:
+            iterations = int(iterations)
             if not (math.isfinite(rr) and math.isfinite(bb)):
                 raise SolverError(f"pressure solve: the residual is not finite after {iterations} CG iterations "
                                   "(the velocity field is no longer finite; try a smaller dt)")
-            if bb == 0.0:
-                self.solution.zero_()
-                relative = 0.0
-                break
-            relative = math.sqrt(rr / bb)
-            if relative <= self.rtol:
-                break
-            if iterations >= self.max_iterations:
+            relative = 0.0 if bb == 0.0 else math.sqrt(rr / bb)  # b = 0: the solution was set to 0
+            if bb != 0.0 and rr > (self.rtol * self.rtol) * bb:  # cg_check's test, the same float64 operations
                 raise SolverError(
                     f"pressure solve: CG reached the cap of {self.max_iterations} iterations at relative "
                     f"residual {relative:.3e} > rtol {self.rtol:.1e}; raise [pressure_solver] max_iterations "
                     "or rtol")
-            self._iterate_block()
-            iterations += self.check_every
-        if self.singular:
-            self._remove_mean(self.solution)
-        self.iterations.append(iterations)
-        self.residuals.append(relative)
-        return iterations
+            self.iterations.append(iterations)
+            self.residuals.append(relative)
+        return self.iterations[-1] if count else 0
+
+    def solve(self) -> int:
+        """Solve in place; returns the number of CG iterations."""
+        self.enqueue()
+        self.solves += 1
+        return self.finish()
 
     def _remove_mean(self, x: wp.array) -> None:
         mean = float(np.mean(x.numpy(), dtype=np.float64))

@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from .config import PressureSolverConfig
-from ..device import real_types
+from ..device import HostValues, real_types
 from ..errors import ConfigError
 from ..grid import Grid
 from ..kernels import mac
@@ -71,6 +71,9 @@ class FluidSolver:
             pressure=self.poisson.solution.reshape(grid.shape),
             force=tuple(zeros(a) for a in range(3)),
         )
+        # (P at the z = 0 lumen, P at the top lumen) of the step, read by the kernels on the device
+        self.lumen_pressure = wp.zeros(2, dtype=self.real, device=device)
+        self._lumen_pressure_values = HostValues(self.lumen_pressure)
         self._q_star = tuple(zeros(a) for a in range(3))
         self._adv_prev = tuple(zeros(a) for a in range(3))
         if boundary.damping is None:
@@ -117,24 +120,36 @@ class FluidSolver:
             for a, b, c in AXES]
         self._rhs = wp.launch(mac.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
                               inputs=[*self._q_star, self.n, self.lumen_lo, self.lumen_hi, placeholder,
-                                      placeholder, placeholder, self.poisson.rhs])
+                                      self.lumen_pressure, self.poisson.rhs])
         self._project = [
             wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
                       inputs=[self._q_star[a], a, self.n, self.lumen_lo, self.lumen_hi, self.flags, state.pressure,
-                              placeholder, placeholder, placeholder, state.velocity[a]])
+                              self.lumen_pressure, placeholder, state.velocity[a]])
             for a in range(3)]
 
     def max_stable_dt(self) -> float:
         """The explicit viscous limit h^2 / (6 nu) (infinite for an inviscid fluid)."""
         return float("inf") if self.nu == 0.0 else self.grid.h_cm ** 2 / (6.0 * self.nu)
 
+    def set_lumen_pressures(self, p_lo_dyn_cm2: float, p_hi_dyn_cm2: float) -> None:
+        """The lumen pressures the next step imposes (at its new time)."""
+        self._lumen_pressure_values.write((p_lo_dyn_cm2, p_hi_dyn_cm2))
+
     def step(self, dt_s: float, p_lo_dyn_cm2: float, p_hi_dyn_cm2: float) -> int:
         """Advance by ``dt_s`` with the lumen pressures at the new time; returns CG iterations."""
+        self.set_lumen_pressures(p_lo_dyn_cm2, p_hi_dyn_cm2)
+        self.enqueue_step(dt_s)
+        self.account_step(dt_s)
+        return self.poisson.finish()
+
+    def enqueue_step(self, dt_s: float) -> None:
+        """The device work of a step, with the lumen pressures already set: no host synchronisation
+        and no change to host state, so that it can be captured once and replayed (with
+        ``account_step`` after each replay). The step count only chooses the advection weights."""
         r = self.real
-        state = self.state
         if not self.advection:
             weights = (0.0, 0.0)
-        elif state.step == 0:
+        elif self.state.step == 0:
             weights = (1.0, 0.0)  # forward Euler until there is a previous advective term
         else:
             weights = (1.5, -0.5)
@@ -143,20 +158,18 @@ class FluidSolver:
             cmd.set_param_by_name("adv_old_weight", r(weights[1]))
             cmd.set_param_by_name("dt", r(dt_s))
             cmd.launch()
-        p_lo, p_hi = r(p_lo_dyn_cm2), r(p_hi_dyn_cm2)
         self._rhs.set_param_by_name("div_scale", r(self.rho * self.grid.h_cm / dt_s))
-        self._rhs.set_param_by_name("p_lo", p_lo)
-        self._rhs.set_param_by_name("p_hi", p_hi)
         self._rhs.launch()
-        iterations = self.poisson.solve()
+        self.poisson.enqueue()
         for cmd in self._project:
-            cmd.set_param_by_name("p_lo", p_lo)
-            cmd.set_param_by_name("p_hi", p_hi)
             cmd.set_param_by_name("grad_scale", r(dt_s / (self.rho * self.grid.h_cm)))
             cmd.launch()
-        state.time_s += dt_s
-        state.step += 1
-        return iterations
+
+    def account_step(self, dt_s: float) -> None:
+        """The host's record of a step that ``enqueue_step`` (or a replay of it) put on the device."""
+        self.state.time_s += dt_s
+        self.state.step += 1
+        self.poisson.solves += 1
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         """The device arrays the next step reads (the scalars are ``state.time_s`` and ``state.step``):

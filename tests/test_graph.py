@@ -1,0 +1,124 @@
+"""A step captured once and replayed (``Simulation(graph=True)``; a CUDA graph on the GPU, Warp's
+CPU graph here) against the same step launched kernel by kernel, and the pressure solve's loop on
+the device (``wp.capture_while``) with its outcomes read afterwards: converged, b = 0, the cap, a
+non-finite residual."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from test_multigrid import _case, _random_rhs, _solver
+from test_resume import SCENE
+from zfwarp.errors import ConfigError, SolverError
+from zfwarp.fluid.boundary import cell_flags
+from zfwarp.fluid.poisson import PressureSolver
+from zfwarp.grid import Grid
+from zfwarp.scene import load_scene
+from zfwarp.simulate import load_structure
+from zfwarp.simulation import Simulation
+
+
+def _pair(tmp_path, text, device="cpu"):
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    scene = load_scene(path)
+    model, _ = load_structure(scene)
+    return [Simulation(scene, device, model, graph=graph) for graph in (True, False)], scene, model
+
+
+def _state(sim):
+    return [*sim.fluid.velocity_numpy(), sim.fluid.pressure_numpy(), sim.positions_numpy()]
+
+
+def test_a_captured_step_replays_the_launched_step_bit_for_bit(tmp_path, device):
+    """The 24-point valve with the waveform, the RCR and the extrapolated warm start (test_resume's
+    scene): 40 steps, every step's record, the fields, the points and every solve's iterations."""
+    (captured, launched), _, _ = _pair(tmp_path, SCENE, device)
+    assert captured.graph and not launched.graph
+    a = [captured.step() for _ in range(40)]
+    b = [launched.step() for _ in range(40)]
+    assert a == b
+    assert captured.fluid.poisson.iterations == launched.fluid.poisson.iterations
+    assert max(captured.fluid.poisson.iterations) > 0
+    for x, y in zip(_state(captured), _state(launched)):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resume_is_exact(tmp_path):
+    """[outlet] update_every_steps = 4: the captured run reads the CG outcome at the end of each block
+    (inside it a record carries the last one read); the solves' iterations, the pressures, the fluxes
+    and the fields are the launched run's. A state saved two steps into a block resumes bit for bit."""
+    text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4')
+    (captured, launched), scene, model = _pair(tmp_path, text)
+    a = [captured.step() for _ in range(18)]
+    b = [launched.step() for _ in range(18)]
+    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_valve_ml_s,  # noqa: E731
+                              r.q_outlet_ml_s) for r in records]
+    assert strip(a) == strip(b)
+    assert [r.cg_iterations for r in a[3::4]] == [r.cg_iterations for r in b[3::4]]
+    saved = captured.state_dict()  # two steps into the fifth block: the solves not yet read are kept
+    assert captured.fluid.poisson.iterations == launched.fluid.poisson.iterations
+    resumed = Simulation(scene, "cpu", model, graph=True)
+    resumed.load_state_dict(saved)
+    c = [captured.step() for _ in range(9)]
+    d = [resumed.step() for _ in range(9)]
+    assert c == d
+    for x, y in zip(_state(captured), _state(resumed)):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_a_graph_is_refused_with_the_reason_where_the_step_must_synchronise(tmp_path):
+    text = SCENE.replace('delta = "IB_4"', 'delta = "IB_4"\nspreading = "gather"')
+    path = tmp_path / "gather.toml"
+    path.write_text(text)
+    scene = load_scene(path)
+    model, _ = load_structure(scene)
+    assert not Simulation(scene, "cpu", model).graph  # auto: launched
+    with pytest.raises(ConfigError, match="spreading = 'atomic'"):
+        Simulation(scene, "cpu", model, graph=True)
+
+
+def _captured_solve(solver):
+    """One solve captured in a graph (the loop on the device), replayed, and its outcome read."""
+    with wp.ScopedCapture(device=solver.device) as capture:
+        solver.enqueue()
+    wp.capture_launch(capture.graph)
+    return solver.finish()
+
+
+@pytest.mark.parametrize("preconditioner", ["jacobi", "multigrid"])
+def test_a_captured_solve_converges_to_the_launched_answer(device, preconditioner):
+    fluid, lo, hi = _case("lumens")
+    b = _random_rhs(fluid, False, seed=4)
+    answers = []
+    for captured in (True, False):
+        solver = _solver(device, fluid, lo, hi, preconditioner=preconditioner)
+        solver.rhs.assign(b)
+        iterations = _captured_solve(solver) if captured else solver.solve()
+        answers.append((iterations, solver.solution.numpy()))
+    assert answers[0][0] == answers[1][0] > 0
+    np.testing.assert_array_equal(answers[0][1], answers[1][1])
+
+
+def test_a_zero_right_hand_side_gives_zero_whatever_the_start(device):
+    fluid, lo, hi = _case("lumens")
+    solver = _solver(device, fluid, lo, hi)
+    solver.solution.fill_(3.0)
+    assert _captured_solve(solver) == 0
+    assert not solver.solution.numpy().any()
+    assert solver.residuals[-1] == 0.0
+
+
+def test_the_iteration_cap_and_a_non_finite_residual_are_solver_errors(device):
+    fluid, lo, hi = _case("lumens")
+    as_int = lambda m: wp.array(m.astype(np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    solver = PressureSolver(Grid(fluid.shape, 1e-3), as_int(lo), as_int(hi), wp.float64, device, rtol=1e-10,
+                            max_iterations=3, check_every=1, flags=wp.array(cell_flags(fluid), dtype=wp.uint8, device=device))
+    solver.rhs.assign(_random_rhs(fluid, False, seed=5))
+    with pytest.raises(SolverError, match="cap of 3 iterations"):
+        _captured_solve(solver)
+    b = _random_rhs(fluid, False, seed=5)
+    b[7] = np.nan
+    solver.rhs.assign(b)
+    with pytest.raises(SolverError, match="not finite after 0 CG iterations"):
+        solver.solve()
