@@ -180,14 +180,14 @@ def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, 
     answer to SIGINT/SIGTERM (a checkpoint after the step, then Interrupted)."""
     from tqdm import tqdm
 
-    from .output import write_state
     from .output.signals import StopRequest
-    from .stability import StabilityMonitor
+    from .stability import LastGoodState, StabilityMonitor
 
     scene, dt, out = sim.scene, sim.dt_s, checkpointer.out
     monitor = StabilityMonitor.from_config(scene.stability)
     first = sim.step_count + 1
-    last_good = {"step": first - 1, "time_s": sim.time_s, "fields": sim.state_arrays()}
+    last_good = LastGoodState(sim)  # on the device; read back only if the run fails
+    last_good.capture(first - 1, sim.time_s)
     bar = tqdm(total=steps, initial=first - 1, unit="step", disable=not progress, dynamic_ncols=True)
     stopped = None
     try:
@@ -199,10 +199,10 @@ def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, 
                     raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
                 speed = None
                 if n % recorder.every["sample"] == 0 or monitor.due(n) or n == steps:
-                    fields = sim.state_arrays()  # one host copy: checked, then kept as the last good state
-                    speed = monitor.check(n, sim.time_s, dt, (fields["u_cm_s"], fields["v_cm_s"], fields["w_cm_s"]),
-                                          fields.get("points_cm"))
-                    last_good = {"step": n, "time_s": sim.time_s, "fields": fields}
+                    # reduced on the device (three numbers read back), then copied device to device
+                    speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
+                                          sim.integrator.structure.positions if sim.integrator is not None else None)
+                    last_good.capture(n, sim.time_s)
                 if recorder.after_step(n, record, speed):
                     bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
                                         f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
@@ -216,9 +216,8 @@ def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, 
     except InstabilityError:
         stopped = "unstable"
         # what was computed up to the last good check is kept (every time-series row is at a check)
-        write_state(out / "last_good_state.h5", last_good["fields"],
-                    {"step": last_good["step"], "time_s": last_good["time_s"], "scene_hash": scene.hash})
-        print(f"wrote the last good state (step {last_good['step']}) to {out}/last_good_state.h5 and the time "
+        last_good.write(out / "last_good_state.h5", scene.hash)
+        print(f"wrote the last good state (step {last_good.step}) to {out}/last_good_state.h5 and the time "
               f"series up to it to {out}/timeseries.h5", file=sys.stderr)
         raise
     finally:
