@@ -44,6 +44,9 @@ def _parse(argv):
     parser.add_argument("--overwrite", action="store_true", help="replace the results in an existing --out")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its newest valid checkpoint (same scene file)")
+    parser.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
+                        help="capture a step once and replay it (a CUDA graph on the GPU): auto (default) where "
+                             "the scene and device allow it; the results are the same bit for bit")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-pictures", action="store_true", help="no PNG pictures at the end")
     args = parser.parse_args(argv)
@@ -106,7 +109,8 @@ def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
     grid = sim.fluid.grid
     lines = [f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {grid.shape} cells, "
              f"h = {grid.h_cm * 1e4:g} um, dt = {sim.dt_s:g} s, {steps} steps, {scene.precision}, "
-             f"{device_description(device)}"]
+             f"{device_description(device)}, " + ("each step one captured graph" if sim.graph else
+                                                   f"launched step by step ({sim.graph_obstacle() or '--graph off'})")]
     if sim.integrator is not None:
         lines.append(f"structure: {sim.structure.n_points} points, {sim.structure.link_ends.shape[0]} links, "
                      f"{sim.structure.target_point.shape[0]} targets ({model_source}); delta {scene.ib.delta}, "
@@ -141,7 +145,7 @@ def _start(args, scene: Scene, device: str, resumed):
     from .simulation import Simulation
 
     model, model_source = load_structure(scene, args.out / "model.h5" if resumed else None)
-    sim = Simulation(scene, device, model)
+    sim = Simulation(scene, device, model, graph={"auto": None, "on": True, "off": False}[args.graph])
     if sim.dt_s > sim.fluid.max_stable_dt():
         raise ConfigError(f"{scene.source} [time] dt_s = {sim.dt_s:g}: above the explicit viscous limit "
                           f"h^2 / (6 nu) = {sim.fluid.max_stable_dt():.3g} s")
@@ -248,7 +252,7 @@ def main(argv=None) -> int:
         "scene": scene.name, "scene_hash": scene.hash, "scene_file": str(scene.source), "zfwarp": __version__,
         "device": device_description(device), "precision": scene.precision, "cells": list(sim.fluid.grid.shape),
         "h_cm": sim.fluid.grid.h_cm, "dt_s": sim.dt_s, "steps": steps, "time_s": sim.time_s, "wall_time_s": wall,
-        "ms_per_step": 1e3 * wall / steps, "cg_iterations_mean": float(np.mean(iterations)),
+        "ms_per_step": 1e3 * wall / steps, "graph": sim.graph, "cg_iterations_mean": float(np.mean(iterations)),
         "cg_iterations_max": int(np.max(iterations)), "q_outlet_ul_s": sim.last.q_outlet_ml_s / ML_PER_UL,
     }
     if checkpointer.resumed_from:

@@ -7,8 +7,13 @@ its dot products costs about 1 ms whatever the size (a tiled reduction), 2 ms an
 a 256-cell grid, where these fused kernels take a few microseconds; see docs/fluid.md.
 
 Convergence: ||r||_2 <= rtol ||b||_2, checked every ``check_every`` iterations (the iteration
-count is therefore a multiple of it). On CUDA a block of ``check_every`` iterations is captured
-once as a CUDA graph and replayed. Every solve's iteration count and relative residual are kept.
+count is therefore a multiple of it) by a one-thread kernel (``cg_check``) that sets the loop's
+condition on the device. The loop is ``wp.capture_while``: inside a captured step it is a
+conditional graph node and the solve never waits for the host; launched alone, it reads the
+condition once a block (on CUDA a block of ``check_every`` iterations is itself a CUDA graph).
+Each solve appends its iterations, r.r and b.b to a device log, which ``finish`` reads: every
+solve's iteration count and relative residual are kept, and a non-finite residual or the cap
+reached is a SolverError there.
 
 Preconditioners: "jacobi" (the diagonal, fused into the three CG kernels) or "multigrid" (one
 V-cycle of ``zfwarp.fluid.multigrid`` an iteration: 14-16 iterations for a cold solve of the coarse
