@@ -142,7 +142,7 @@ class Simulation:
         if graph and obstacle:
             raise ConfigError(f"{scene.source}: a captured step (--graph on) needs {obstacle}")
         self.graph = not obstacle if graph is None else graph
-        self._graph = None
+        self._captured_step = None
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
@@ -193,13 +193,13 @@ class Simulation:
         p_v = self.inlet.pressure_dyn_cm2(self.time_s + dt)
         p_ao = self.outlet.outlet_pressure_dyn_cm2()
         self.fluid.set_lumen_pressures(p_v, p_ao)
-        if self._graph is not None:
-            wp.capture_launch(self._graph)
+        if self._captured_step is not None:
+            wp.capture_launch(self._captured_step)
         elif self.graph and self.step_count >= 1:
             with wp.ScopedCapture(device=self.device) as capture:
                 self._enqueue_step(dt)
-            self._graph = capture.graph
-            wp.capture_launch(self._graph)
+            self._captured_step = capture.graph
+            wp.capture_launch(self._captured_step)
         else:
             self._enqueue_step(dt)
         self.stepper.account_step(dt)
@@ -293,6 +293,7 @@ class Simulation:
     def load_state_dict(self, state: dict) -> None:
         """Restore ``state_dict()`` into this simulation's arrays (on the device, in place); a state of
         another shape or precision, or with a key missing, is a ValueError naming it."""
+        self.fluid.poisson.discard_unread()  # solves of the state being replaced
         missing = sorted(set(self.state_dict()) - set(state))
         if missing:
             raise ValueError(f"no {', '.join(missing)} in the saved state")
@@ -312,4 +313,4 @@ class Simulation:
         self.last = StepRecord(**{f.name: state[f"last_{f.name}"] for f in dataclasses.fields(StepRecord)})
         if self.integrator is not None:
             self.integrator.time_s = float(state["ib_time_s"])
-        self._graph = None  # captured for the step count it had
+        self._captured_step = None  # captured for the step count it had

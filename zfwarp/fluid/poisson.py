@@ -227,6 +227,10 @@ class PressureSolver:
             self.residuals.append(relative)
         return self.iterations[-1] if count else 0
 
+    def discard_unread(self) -> None:
+        """Forget the solves enqueued since the last ``finish`` (a restored state replaces them)."""
+        self._log_count.zero_()
+
     def solve(self) -> int:
         """Solve in place; returns the number of CG iterations."""
         self.enqueue()
