@@ -71,6 +71,11 @@ class StepRecord:
     q_outlet_ml_s: float
 
 
+def host_float64(arrays: dict[str, wp.array]) -> dict[str, np.ndarray]:
+    """Float64 host copies of named device arrays."""
+    return {name: a.numpy().astype(np.float64) for name, a in arrays.items()}
+
+
 def tube_profile(scene):
     """z (cm) -> the test chamber's inner radius (cm), from [tube] and [valve]; None without them."""
     if scene.tube is None or scene.valve is None:
@@ -257,13 +262,17 @@ class Simulation:
         """Velocity (cm/s) of every point over the last step: the interpolated fluid velocity."""
         return None if self.integrator is None else self.integrator.point_velocity_numpy()
 
+    def state_device_arrays(self) -> dict[str, wp.array]:
+        """The fluid and structure state on the device, by the names of ``state_arrays``."""
+        u, v, w = self.fluid.state.velocity
+        arrays = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": self.fluid.state.pressure}
+        if self.integrator is not None:
+            arrays["points_cm"] = self.integrator.structure.positions
+        return arrays
+
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Host copies of the fluid and structure state (the last good state of a failed run)."""
-        u, v, w = self.fluid.velocity_numpy()
-        state = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": self.fluid.pressure_numpy()}
-        if self.integrator is not None:
-            state["points_cm"] = self.integrator.positions_numpy()
-        return state
+        return host_float64(self.state_device_arrays())
 
     # -- checkpoints --------------------------------------------------------------------------------
     def _device_state(self) -> dict[str, wp.array]:

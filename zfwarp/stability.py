@@ -102,15 +102,6 @@ class DeviceReduction:
         return largest, int(bad_values), int(bad_points)
 
 
-def device_state(sim) -> dict:
-    """The simulation's device arrays that ``Simulation.state_arrays`` copies to the host, by its names."""
-    u, v, w = sim.fluid.state.velocity
-    arrays = {"u_cm_s": u, "v_cm_s": v, "w_cm_s": w, "p_dyn_cm2": sim.fluid.state.pressure}
-    if sim.integrator is not None:
-        arrays["points_cm"] = sim.integrator.structure.positions
-    return arrays
-
-
 class LastGoodState:
     """The simulation's state at the last passed check, kept on its device.
 
@@ -120,17 +111,19 @@ class LastGoodState:
 
     def __init__(self, sim):
         self._sim = sim
-        self._copies = {name: wp.empty_like(a) for name, a in device_state(sim).items()}
+        self._copies = {name: wp.empty_like(a) for name, a in sim.state_device_arrays().items()}
         self.step: int | None = None
         self.time_s: float | None = None
 
     def capture(self, step: int, time_s: float) -> None:
-        for name, a in device_state(self._sim).items():
+        for name, a in self._sim.state_device_arrays().items():
             wp.copy(self._copies[name], a)
         self.step, self.time_s = step, time_s
 
     def host_arrays(self) -> dict[str, np.ndarray]:
-        return {name: a.numpy().astype(np.float64) for name, a in self._copies.items()}
+        from .simulation import host_float64
+
+        return host_float64(self._copies)
 
     def write(self, path, scene_hash: str) -> None:
         """``path`` (last_good_state.h5): the arrays and the step, time and scene hash, as attributes."""
