@@ -38,7 +38,7 @@ RR = 3
 BB = 4
 ITERATIONS = 5  # iterations of the solve so far (a float64, as the other slots)
 N_SLOTS = 6
-# columns of the solve log (``cg_log``)
+# the solve log (``cg_log``): row 0 holds the count in its first column, each solve a row after it
 LOG_ITERATIONS, LOG_RR, LOG_BB = 0, 1, 2
 
 
@@ -266,15 +266,16 @@ def cg_check(s: wp.array(dtype=wp.float64), rtol_sq: wp.float64, max_iterations:
 
 
 @wp.kernel
-def cg_log(s: wp.array(dtype=wp.float64), log: wp.array2d(dtype=wp.float64), count: wp.array(dtype=wp.int32)):
-    """Append the finished solve's iterations, r.r and b.b to ``log`` (rows past its end are counted,
-    not written: the host reads the log before it fills)."""
-    c = count[0]
-    if c < log.shape[0]:
-        log[c, LOG_ITERATIONS] = s[ITERATIONS]
-        log[c, LOG_RR] = s[RR]
-        log[c, LOG_BB] = s[BB]
-    count[0] = c + 1
+def cg_log(s: wp.array(dtype=wp.float64), log: wp.array2d(dtype=wp.float64)):
+    """Append the finished solve's iterations, r.r and b.b to ``log`` and count it in log[0, 0] (rows
+    past the end are counted, not written: the host reads the log, count and rows in one copy, before
+    it fills)."""
+    c = int(log[0, 0])
+    if c + 1 < log.shape[0]:
+        log[c + 1, LOG_ITERATIONS] = s[ITERATIONS]
+        log[c + 1, LOG_RR] = s[RR]
+        log[c + 1, LOG_BB] = s[BB]
+    log[0, 0] = wp.float64(c + 1)
 
 
 declare_real_overloads(pressure_apply, cg_start, cg_apply, cg_update, cg_direction)

@@ -110,9 +110,8 @@ class PressureSolver:
 
     def set_log_capacity(self, solves: int) -> None:
         """How many solves may be enqueued between two ``finish`` calls (the solve log's rows)."""
-        self._log = wp.zeros((max(1, solves), 3), dtype=wp.float64, device=self.device)
-        self._log_count = wp.zeros(1, dtype=wp.int32, device=self.device)
-        self._log_launch = wp.launch(cg.cg_log, dim=1, inputs=[self._s, self._log, self._log_count],
+        self._log = wp.zeros((max(1, solves) + 1, 3), dtype=wp.float64, device=self.device)  # row 0: the count
+        self._log_launch = wp.launch(cg.cg_log, dim=1, inputs=[self._s, self._log],
                                      device=self.device, record_cmd=True)
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
@@ -206,13 +205,14 @@ class PressureSolver:
         """Read the outcome of every solve enqueued since the last call, keep each one's iterations
         and relative residual, and return the last one's iterations. A residual that is not finite,
         or the iteration cap reached above rtol, is a SolverError."""
-        count = int(self._log_count.numpy()[0])
-        if count > self._log.shape[0]:
+        log = self._log.numpy().copy()  # the count and the rows in one read-back (a copy: on the CPU
+        # numpy() is the array's own memory, which zero_ clears)
+        count = int(log[0, 0])
+        if count > log.shape[0] - 1:
             raise RuntimeError(f"pressure solver: {count} solves between two reads, more than the log's "
-                               f"{self._log.shape[0]} (log_capacity)")
-        log = self._log.numpy()[:count]
-        self._log_count.zero_()
-        for iterations, rr, bb in log:
+                               f"{log.shape[0] - 1} (set_log_capacity)")
+        self._log.zero_()
+        for iterations, rr, bb in log[1:count + 1]:
             iterations = int(iterations)
             if not (math.isfinite(rr) and math.isfinite(bb)):
                 raise SolverError(f"pressure solve: the residual is not finite after {iterations} CG iterations "
@@ -229,7 +229,7 @@ class PressureSolver:
 
     def discard_unread(self) -> None:
         """Forget the solves enqueued since the last ``finish`` (a restored state replaces them)."""
-        self._log_count.zero_()
+        self._log.zero_()
 
     def solve(self) -> int:
         """Solve in place; returns the number of CG iterations."""
