@@ -164,6 +164,15 @@ def cg_start(
     block_add(s, BB, bb)
 
 
+@wp.func
+def ratio_or_zero(num: wp.float64, den: wp.float64):
+    """num / den, or 0 where den is not positive (a converged or empty system: no step)."""
+    out = wp.float64(0.0)
+    if den > wp.float64(0.0):
+        out = num / den
+    return out
+
+
 @wp.kernel
 def cg_apply(
     p: wp.array(dtype=Any),
@@ -200,10 +209,7 @@ def cg_update(
     t = wp.tid()
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
-    pap = s[PAP]
-    alpha = wp.float64(0.0)
-    if pap > wp.float64(0.0):
-        alpha = s[RZ] / pap
+    alpha = ratio_or_zero(s[RZ], s[PAP])
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
@@ -229,10 +235,7 @@ def cg_direction(
     t = wp.tid()
     if t == 0:
         s[PAP] = wp.float64(0.0)
-    rz = s[RZ]
-    beta = wp.float64(0.0)
-    if rz > wp.float64(0.0):
-        beta = s[RZ_NEW] / rz
+    beta = ratio_or_zero(s[RZ_NEW], s[RZ])
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:

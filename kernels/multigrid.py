@@ -26,7 +26,8 @@ from typing import Any
 import warp as wp
 
 from ._overloads import declare_real_overloads
-from .cg import BB, PAP, RR, RZ, RZ_NEW, CellLoop, block_add, coded_diagonal, coded_stencil, jacobi_divisor
+from .cg import (BB, PAP, RR, RZ, RZ_NEW, CellLoop, block_add, coded_diagonal, coded_stencil, jacobi_divisor,
+                 ratio_or_zero)
 from .mac import flat
 
 
@@ -98,10 +99,7 @@ def mg_cg_update(x: wp.array(dtype=Any), r: wp.array(dtype=Any), p: wp.array(dty
     z = omega D^-1 r; s[RR] += r.r."""
     t = wp.tid()
     rr = wp.float64(0.0)
-    pap = s[PAP]
-    alpha = wp.float64(0.0)
-    if pap > wp.float64(0.0):
-        alpha = s[RZ] / pap
+    alpha = ratio_or_zero(s[RZ], s[PAP])
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
@@ -127,10 +125,7 @@ def mg_cg_direction(z: wp.array(dtype=Any), p: wp.array(dtype=Any), loop: CellLo
     t = wp.tid()
     if t == 0:
         s[PAP] = wp.float64(0.0)
-    rz = s[RZ]
-    beta = wp.float64(0.0)
-    if rz > wp.float64(0.0):
-        beta = s[RZ_NEW] / rz
+    beta = ratio_or_zero(s[RZ_NEW], s[RZ])
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
