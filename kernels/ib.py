@@ -347,6 +347,166 @@ def spread_gather(
         window[5] = d(0.0)
 
 
+# Tiled spreading (shared memory). The points are counted into bins of TILE^3 cells over the cells
+# -BIN_PAD .. of the grid (every cell whose points reach a face has a bin), the bins' counts scanned
+# into offsets and the points placed in bin order (a counting sort: three passes over the points, no
+# radix passes). One block of threads a bin adds its points' contributions into a patch of the faces
+# they reach, in shared memory, then adds the patch's nonzero entries onto the face arrays with
+# atomic adds: one global atomic an entry of the patch instead of one a contribution. A point in cell
+# c reaches faces c - 2 .. c + 3 along each axis (``in_window``), so a bin's patch is TILE + 5 faces
+# a side, the same for the three components.
+TILE = wp.constant(4)
+PATCH = wp.constant(4 + 5)
+PATCH_FACES = wp.constant(3 * 9 * 9 * 9)
+
+
+@wp.func
+def tile_bin(x: Any, origin: wp.vec3d, inv_h: wp.float64, bins: wp.vec3i):
+    """Linear index of the bin of TILE^3 cells holding x, or bins[0] bins[1] bins[2] (the discard
+    bin) for a point whose support misses the grid (also a non-finite one)."""
+    key = int(0)
+    inside = int(1)
+    for axis in range(3):
+        c = cell_of(x, axis, origin, inv_h)
+        if c >= d(float(-BIN_PAD)) and c < d(float(bins[axis] * TILE - BIN_PAD)):
+            key = key * bins[axis] + (int(c) + BIN_PAD) / TILE
+        else:
+            inside = 0
+    if inside == 0:
+        key = bins[0] * bins[1] * bins[2]
+    return key
+
+
+@wp.kernel
+def count_tile_bins(
+    points: wp.array(dtype=Any),
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    bins: wp.vec3i,
+    keys: wp.array(dtype=wp.int32),
+    rank: wp.array(dtype=wp.int32),
+    counts: wp.array(dtype=wp.int32),
+):
+    """Each point's bin and its rank among the bin's points (the count before it); one thread a point."""
+    p = wp.tid()
+    key = tile_bin(points[p], origin, inv_h, bins)
+    keys[p] = key
+    rank[p] = wp.atomic_add(counts, key, 1)
+
+
+@wp.kernel
+def scan_bin_columns(counts: wp.array(dtype=wp.int32), column_bins: int, offsets: wp.array(dtype=wp.int32),
+                     column_total: wp.array(dtype=wp.int32)):
+    """Exclusive sums of the counts within each column of bins (along z); one thread a column."""
+    column = wp.tid()
+    total = int(0)
+    for k in range(column_bins):
+        offsets[column * column_bins + k] = total
+        total = total + counts[column * column_bins + k]
+    column_total[column] = total
+
+
+@wp.kernel
+def scan_bin_totals(column_total: wp.array(dtype=wp.int32), offsets: wp.array(dtype=wp.int32)):
+    """The columns' starts (exclusive sums of their totals, in place) and the discard bin's start
+    offsets[-1]; one thread."""
+    total = int(0)
+    for column in range(column_total.shape[0]):
+        count = column_total[column]
+        column_total[column] = total
+        total = total + count
+    offsets[offsets.shape[0] - 1] = total
+
+
+@wp.kernel
+def add_column_starts(column_start: wp.array(dtype=wp.int32), column_bins: int, offsets: wp.array(dtype=wp.int32)):
+    """The bins' offsets from their column's start to the start of all; one thread a bin (not the
+    discard bin, whose offset ``scan_bin_totals`` wrote)."""
+    b = wp.tid()
+    offsets[b] = offsets[b] + column_start[b / column_bins]
+
+
+@wp.kernel
+def place_in_bins(keys: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
+                  offsets: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32)):
+    """order[start of the point's bin + its rank] = the point; one thread a point."""
+    p = wp.tid()
+    order[offsets[keys[p]] + rank[p]] = p
+
+
+@wp.func
+def patch_store(f: wp.array3d(dtype=Any), i: int, j: int, k: int, value: Any):
+    if i >= 0 and i < f.shape[0] and j >= 0 and j < f.shape[1] and k >= 0 and k < f.shape[2]:
+        wp.atomic_add(f, i, j, k, value)
+
+
+@wp.kernel
+def spread_tiled(
+    points: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+    order: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+    bins: wp.vec3i,
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    kernel: int,
+    f_u: wp.array3d(dtype=Any),
+    f_v: wp.array3d(dtype=Any),
+    f_w: wp.array3d(dtype=Any),
+):
+    """f += sum_l F_l delta_h(x - X_l), the weights of ``spread``; one block a bin (``wp.launch``
+    with dim (bins, block_dim)). The block's threads take the bin's (point, axis, x offset) items in
+    turn, each adding its 1 x width x width contributions into the patch."""
+    b, lane = wp.tid()
+    first = offsets[b]
+    last = offsets[b + 1]
+    if first == last:
+        return  # the same for every thread of the block
+    patch = wp.tile_zeros(shape=PATCH_FACES, dtype=f_u.dtype, storage="shared")
+    bz = b % bins[2]
+    by = (b / bins[2]) % bins[1]
+    bx = b / (bins[2] * bins[1])
+    corner = wp.vec3i(bx * TILE - BIN_PAD - 2, by * TILE - BIN_PAD - 2, bz * TILE - BIN_PAD - 2)
+    width = support_of(kernel)
+    items = (last - first) * 3 * width
+    stride = wp.block_dim()
+    inv_h3 = inv_h * inv_h * inv_h
+    for base in range(0, items, stride):
+        item = base + lane
+        has = item < items
+        if not has:
+            item = 0
+        q = first + item / (3 * width)
+        a = (item / width) % 3
+        di = item % width
+        p = order[q]
+        start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
+        value = d(forces[p][a]) * inv_h3 * wx[di]
+        local = start - corner
+        local[0] = local[0] + di
+        for dj in range(width):
+            for dk in range(width):
+                # outside the patch only where the stencil and the bin were rounded apart (``in_window``):
+                # a weight zero to rounding, dropped
+                inside = (local[0] >= 0 and local[0] < PATCH and local[1] + dj >= 0 and local[1] + dj < PATCH
+                          and local[2] + dk >= 0 and local[2] + dk < PATCH)
+                wp.tile_scatter_add(patch, ((a * PATCH + local[0]) * PATCH + local[1] + dj) * PATCH + local[2] + dk,
+                                    f_u.dtype(value * wy[dj] * wz[dk]), has and inside)
+    for e in range(lane, PATCH_FACES, stride):
+        total = patch[e]
+        if total != f_u.dtype(0.0):
+            k = e % PATCH
+            j = (e / PATCH) % PATCH
+            i = (e / (PATCH * PATCH)) % PATCH
+            a = e / (PATCH * PATCH * PATCH)
+            if a == 0:
+                patch_store(f_u, corner[0] + i, corner[1] + j, corner[2] + k, total)
+            elif a == 1:
+                patch_store(f_v, corner[0] + i, corner[1] + j, corner[2] + k, total)
+            else:
+                patch_store(f_w, corner[0] + i, corner[1] + j, corner[2] + k, total)
+
+
 @wp.kernel
 def interpolate(
     points: wp.array(dtype=Any),
@@ -451,6 +611,11 @@ def _vector_overloads():
         wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.vec3i, int, int,
                                     wp.vec3i, int, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
                                     wp.array3d(dtype=scalar)])
+        wp.overload(count_tile_bins, [wp.array(dtype=vec), wp.vec3d, wp.float64, wp.vec3i, wp.array(dtype=wp.int32),
+                                      wp.array(dtype=wp.int32), wp.array(dtype=wp.int32)])
+        wp.overload(spread_tiled, [wp.array(dtype=vec), wp.array(dtype=vec), wp.array(dtype=wp.int32),
+                                   wp.array(dtype=wp.int32), wp.vec3i, wp.vec3d, wp.float64, int,
+                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

@@ -1,0 +1,101 @@
+"""Where a scene's step spends its time: the device's kernels one by one, the captured graph alone,
+and the step as ``Simulation.step`` runs it (with the host's work and read-backs).
+
+    python benchmarks/step_profile.py --config configs/zebrafish_coarse_mask.toml --device cuda \
+        [--steps 200] [--json FILE]
+
+Three numbers a step, after 20 steps from rest:
+- ``step_ms``: ``Simulation.step`` called ``--steps`` times (what the time loop of simulate pays,
+  less its recording);
+- ``graph_ms``: the step's captured graph replayed ``--steps`` times back to back (the device's
+  time for the step; the host only launches);
+- ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
+  activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps.
+The gap between step_ms and graph_ms is the host's part: its read-backs of the fluxes and the
+solve log, the outlet update, the launch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from zfwarp.scene import load_scene  # noqa: E402
+from zfwarp.simulate import load_structure  # noqa: E402
+from zfwarp.simulation import Simulation  # noqa: E402
+
+
+def wall_ms(fn, count: int, device: str) -> float:
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(count):
+        fn()
+    wp.synchronize_device(device)
+    return 1e3 * (time.perf_counter() - t0) / count
+
+
+def kernel_table(scene, model, device: str, steps: int) -> list[dict]:
+    """The launched step's device activities, summed by name, per step, largest first."""
+    sim = Simulation(scene, device, model, graph=False)
+    for _ in range(20):
+        sim.step()
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET | wp.TIMING_MEMCPY)
+    for _ in range(steps):
+        sim.step()
+    results = wp.timing_end()
+    total, count = defaultdict(float), defaultdict(int)
+    for r in results:
+        total[r.name] += r.elapsed
+        count[r.name] += 1
+    rows = [{"name": name, "ms_per_step": total[name] / steps, "calls_per_step": count[name] / steps}
+            for name in total]
+    return sorted(rows, key=lambda row: -row["ms_per_step"])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, required=True)
+    parser.add_argument("--device", default="cuda")
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args(argv)
+    wp.init()
+    scene = load_scene(args.config)
+    model, _ = load_structure(scene)
+    out = {"scene": scene.name, "device": wp.get_device(args.device).name, "steps": args.steps,
+           "outlet_every_steps": scene.outlet.update_every_steps if scene.outlet is not None else 1}
+
+    sim = Simulation(scene, args.device, model)
+    for _ in range(20):
+        sim.step()
+    out["graph"] = sim.graph
+    out["step_ms"] = wall_ms(sim.step, args.steps, args.device)
+    if sim.graph:
+        out["graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_step), args.steps, args.device)
+    out["cg_iterations_mean"] = float(np.mean(sim.fluid.poisson.iterations[-args.steps:]))
+    if wp.get_device(args.device).is_cuda:
+        rows = kernel_table(scene, model, args.device, max(1, args.steps // 10))
+        out["kernels"] = rows
+        out["kernels_ms_per_step"] = sum(r["ms_per_step"] for r in rows)
+        out["launches_per_step"] = sum(r["calls_per_step"] for r in rows)
+    text = json.dumps(out, indent=1)
+    if args.json:
+        args.json.write_text(text + "\n")
+    summary = {k: v for k, v in out.items() if k != "kernels"}
+    print(json.dumps(summary))
+    for row in out.get("kernels", [])[:30]:
+        print(f"{row['ms_per_step']:9.4f} ms {row['calls_per_step']:6.1f}x  {row['name']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
