@@ -27,11 +27,9 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from zfwarp.scene import load_scene  # noqa: E402
-from zfwarp.simulate import load_structure  # noqa: E402
-from zfwarp.simulation import Simulation  # noqa: E402
+from zfwarp.scene import load_scene
+from zfwarp.simulate import load_structure
+from zfwarp.simulation import Simulation
 
 
 def wall_ms(fn, count: int, device: str) -> float:
