@@ -435,8 +435,28 @@ def place_in_bins(keys: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32)
 
 
 @wp.func
+def bin_corner(b: int, bins: wp.vec3i):
+    """The first face index along each axis of bin b's patch: faces c - 2 of its first cells c."""
+    bz = b % bins[2]
+    by = (b / bins[2]) % bins[1]
+    bx = b / (bins[2] * bins[1])
+    return wp.vec3i(bx * TILE - BIN_PAD - 2, by * TILE - BIN_PAD - 2, bz * TILE - BIN_PAD - 2)
+
+
+@wp.func
+def patch_face(e: int, corner: wp.vec3i):
+    """The face index (i, j, k) of patch entry e (of any of the three components)."""
+    return wp.vec3i(corner[0] + (e / (PATCH * PATCH)) % PATCH, corner[1] + (e / PATCH) % PATCH, corner[2] + e % PATCH)
+
+
+@wp.func
+def in_array(f: wp.array3d(dtype=Any), i: int, j: int, k: int):
+    return i >= 0 and i < f.shape[0] and j >= 0 and j < f.shape[1] and k >= 0 and k < f.shape[2]
+
+
+@wp.func
 def patch_store(f: wp.array3d(dtype=Any), i: int, j: int, k: int, value: Any):
-    if i >= 0 and i < f.shape[0] and j >= 0 and j < f.shape[1] and k >= 0 and k < f.shape[2]:
+    if in_array(f, i, j, k):
         wp.atomic_add(f, i, j, k, value)
 
 
@@ -463,10 +483,7 @@ def spread_tiled(
     if first == last:
         return  # the same for every thread of the block
     patch = wp.tile_zeros(shape=PATCH_FACES, dtype=f_u.dtype, storage="shared")
-    bz = b % bins[2]
-    by = (b / bins[2]) % bins[1]
-    bx = b / (bins[2] * bins[1])
-    corner = wp.vec3i(bx * TILE - BIN_PAD - 2, by * TILE - BIN_PAD - 2, bz * TILE - BIN_PAD - 2)
+    corner = bin_corner(b, bins)
     width = support_of(kernel)
     items = (last - first) * 3 * width
     stride = wp.block_dim()
@@ -495,16 +512,84 @@ def spread_tiled(
     for e in range(lane, PATCH_FACES, stride):
         total = patch[e]
         if total != f_u.dtype(0.0):
-            k = e % PATCH
-            j = (e / PATCH) % PATCH
-            i = (e / (PATCH * PATCH)) % PATCH
+            face = patch_face(e, corner)
             a = e / (PATCH * PATCH * PATCH)
             if a == 0:
-                patch_store(f_u, corner[0] + i, corner[1] + j, corner[2] + k, total)
+                patch_store(f_u, face[0], face[1], face[2], total)
             elif a == 1:
-                patch_store(f_v, corner[0] + i, corner[1] + j, corner[2] + k, total)
+                patch_store(f_v, face[0], face[1], face[2], total)
             else:
-                patch_store(f_w, corner[0] + i, corner[1] + j, corner[2] + k, total)
+                patch_store(f_w, face[0], face[1], face[2], total)
+
+
+@wp.kernel
+def interpolate_tiled(
+    points: wp.array(dtype=Any),
+    order: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+    bins: wp.vec3i,
+    origin: wp.vec3d,
+    inv_h: wp.float64,
+    kernel: int,
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    out: wp.array(dtype=Any),
+):
+    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the sums of ``interpolate`` in its order; one block a
+    bin (dim (bins + 1, block_dim)). The block copies the bin's patch of the three face arrays into
+    shared memory (0 outside the grid), then each thread takes (point, axis) items. The last block,
+    the discard bin's, sets its points' velocity to 0 (their support misses the grid)."""
+    b, lane = wp.tid()
+    first = offsets[b]
+    last = offsets[b + 1]
+    if b == offsets.shape[0] - 1:
+        last = order.shape[0]
+    if first == last:
+        return  # the same for every thread of the block
+    stride = wp.block_dim()
+    if b == offsets.shape[0] - 1:
+        for q in range(first + lane, last, stride):
+            out[order[q]] = type(out[0])()
+        return
+    corner = bin_corner(b, bins)
+    patch = wp.tile_zeros(shape=PATCH_FACES, dtype=u.dtype, storage="shared")
+    for base in range(0, PATCH_FACES, stride):
+        e = base + lane
+        has = e < PATCH_FACES
+        value = u.dtype(0.0)
+        if has:
+            face = patch_face(e, corner)
+            a = e / (PATCH * PATCH * PATCH)
+            if a == 0:
+                if in_array(u, face[0], face[1], face[2]):
+                    value = u[face[0], face[1], face[2]]
+            elif a == 1:
+                if in_array(v, face[0], face[1], face[2]):
+                    value = v[face[0], face[1], face[2]]
+            elif in_array(w, face[0], face[1], face[2]):
+                value = w[face[0], face[1], face[2]]
+        else:
+            e = 0
+        wp.tile_scatter_masked(patch, e, value, has)
+    width = support_of(kernel)
+    for item in range(lane, (last - first) * 3, stride):
+        p = order[first + item / 3]
+        a = item % 3
+        start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
+        local = start - corner
+        total = u.dtype(0.0)
+        for di in range(width):
+            for dj in range(width):
+                wxy = wx[di] * wy[dj]
+                for dk in range(width):
+                    i = local[0] + di
+                    j = local[1] + dj
+                    k = local[2] + dk
+                    # outside the patch: see spread_tiled
+                    if i >= 0 and i < PATCH and j >= 0 and j < PATCH and k >= 0 and k < PATCH:
+                        total = total + patch[((a * PATCH + i) * PATCH + j) * PATCH + k] * u.dtype(wxy * wz[dk])
+        out[p][a] = total
 
 
 @wp.kernel
@@ -616,6 +701,9 @@ def _vector_overloads():
         wp.overload(spread_tiled, [wp.array(dtype=vec), wp.array(dtype=vec), wp.array(dtype=wp.int32),
                                    wp.array(dtype=wp.int32), wp.vec3i, wp.vec3d, wp.float64, int,
                                    wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+        wp.overload(interpolate_tiled, [wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.array(dtype=wp.int32),
+                                        wp.vec3i, wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
+                                        wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

@@ -1,5 +1,5 @@
 """The binned spreadings, gather and tiled (shared memory), against the atomic reference: the same sums of
-the same weights, in any order."""
+the same weights, in any order; and the tiled interpolation against the direct one."""
 
 import numpy as np
 import pytest
@@ -53,25 +53,58 @@ def test_binned_spread_equals_the_atomic_spread(device, mode, kernel, precision,
         assert np.abs(binned[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(binned[a] - atomic[a]).max() / scale)
 
 
+def _interpolate(mode, kernel, precision, points, velocity, device, block=None):
+    real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
+    coupling = IBCoupling(GRID, kernel, device, spreading=mode)
+    if block:
+        coupling.gathering.block = block
+    out = wp.array(np.full(points.shape, 7.0), dtype=vec, device=device)  # every row is written
+    coupling.interpolate(wp.array(points, dtype=vec, device=device),
+                         [wp.array(q, dtype=real, device=device) for q in velocity], out)
+    return out.numpy().astype(np.float64)
+
+
+@pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_tiled_interpolation_equals_the_direct_one(device, kernel, precision, rtol):
+    """The same sums in the same order from the patch in shared memory (on the CPU bit for bit);
+    points whose support misses the grid get 0."""
+    rng = np.random.default_rng(17)
+    points = _points(rng, 400)
+    points[:3] = 1.0  # 1 cm away: the discard bin
+    velocity = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
+    direct = _interpolate("atomic", kernel, precision, points, velocity, device)
+    tiled = _interpolate("tiled", kernel, precision, points, velocity, device)
+    assert np.all(direct[:3] == 0.0)
+    assert np.count_nonzero(direct) > 0.25 * direct.size  # (many points lie beyond the walls)
+    assert np.abs(tiled - direct).max() <= rtol * np.abs(direct).max()
+    if device == "cpu":
+        np.testing.assert_array_equal(tiled, direct)
+
+
 @pytest.mark.parametrize("block", [32, 96])
-def test_tiled_spread_with_a_block_of_threads_a_bin_equals_the_atomic_spread(block):
+def test_tiled_transfers_with_a_block_of_threads_a_bin_equal_the_direct_ones(block):
     """The GPU's block of threads a bin, run on the CPU as Warp runs blocks there when asked
     (``enable_cpu_blocks``): the split of a bin's items between the lanes, the shared patch's
-    scatter-adds and its flush."""
+    scatter-adds and flush (spreading), its load (interpolation)."""
     rng = np.random.default_rng(13)
     points = _points(rng, 200)
     forces = rng.standard_normal(points.shape)
+    velocity = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
     _, atomic = _spread("atomic", "IB_5", "float64", points, forces, "cpu")
+    direct = _interpolate("atomic", "IB_5", "float64", points, velocity, "cpu")
     coupling = IBCoupling(GRID, "IB_5", "cpu", spreading="tiled")
     coupling.gathering.block = block
     field = [wp.zeros(GRID.face_shape(a), dtype=wp.float64) for a in range(3)]
     wp.config.enable_cpu_blocks = True
     try:
         coupling.spread(wp.array(points, dtype=wp.vec3d), wp.array(forces, dtype=wp.vec3d), field)
+        tiled = _interpolate("tiled", "IB_5", "float64", points, velocity, "cpu", block=block)
     finally:
         wp.config.enable_cpu_blocks = False
     for a in range(3):
         assert np.abs(field[a].numpy() - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
+    np.testing.assert_array_equal(tiled, direct)
 
 
 @pytest.mark.parametrize("faces_per_thread, y_first", [(1, False), (3, False), (16, False), (3, True)])

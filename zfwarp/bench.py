@@ -363,6 +363,12 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
                    f"IB_5, {n} points x 3 components x 125 reads")
+            ms = timer(lambda: tiled.interpolate(x, velocity, u), repeat)
+            record(f"interp_tiled_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
+                   "IB_5 from the bins' patches in shared memory, with the counting sort")
+            ms = timer(lambda: tiled.gathering.sort(x), repeat)
+            record(f"tiled_sort_{count // 1000}k_{order}", ms, None,
+                   "the tiled transfers' counting sort alone (bins, counts, scan, placement)")
     if wp.get_device(device).is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)

@@ -35,8 +35,9 @@ class IBConfig:
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
     spreading: str = option("atomic", doc="how forces are spread: atomic adds per point; tiled: the points "
                             "sorted into bins of 4^3 cells, each bin's sums in shared memory, then one atomic add a "
-                            "face (the same weights); or gathering per face from the points sorted into cells "
-                            "(no atomics)", choices=("atomic", "tiled", "gather"))
+                            "face, and interpolation from the bins' patches in shared memory (the same weights); or "
+                            "gathering per face from the points sorted into cells (no atomics)",
+                            choices=("atomic", "tiled", "gather"))
 
 
 def load_body(path: str | Path) -> LagrangianBody:
@@ -143,7 +144,7 @@ class IBCoupling:
 
     ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5),
     ``tiled`` (``TiledSpreading``: the points counted into bins each call, a bin's sums in shared
-    memory, one atomic add a face it reaches) or ``gather`` (the points sorted into cells each call,
+    memory, one atomic add a face it reaches; interpolation too goes through the bins) or ``gather`` (the points sorted into cells each call,
     then one thread per run of faces of a column sums the points that reach them: no float atomics,
     the same weights, float64 sums)."""
 
@@ -180,6 +181,9 @@ class IBCoupling:
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
+        if self.spreading == "tiled":
+            self.gathering.interpolate(positions, velocity, out)
+            return
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
@@ -256,12 +260,12 @@ class GatherSpreading:
 
 
 class TiledSpreading:
-    """Spreading through shared memory (kernels/ib.py ``spread_tiled``). Each call: count the points
-    into bins of ibk.TILE^3 cells (with each point's rank in its bin), scan the counts into offsets
-    (per column of bins along z, then the columns), place the points in bin order, then one block of
-    threads a bin. Every step on the device with no host synchronisation, so it can be captured. The
-    bin arrays take 12 bytes a bin, the point arrays 12 bytes a point (made on the first call with a
-    new count)."""
+    """Spreading and interpolation through shared memory (kernels/ib.py ``spread_tiled``,
+    ``interpolate_tiled``). Each call: count the points into bins of ibk.TILE^3 cells (with each
+    point's rank in its bin), scan the counts into offsets (per column of bins along z, then the
+    columns), place the points in bin order, then one block of threads a bin. All on the device with
+    no host synchronisation, so it can be captured. The bin arrays take 12 bytes a bin, the point
+    arrays 12 bytes a point (made on the first call with a new count)."""
 
     # threads a bin's block on CUDA (the CPU runs one a block); the shared patch is 3 x 9^3 words
     BLOCK_CUDA = 128
@@ -281,10 +285,9 @@ class TiledSpreading:
         self.block = block or (self.BLOCK_CUDA if wp.get_device(device).is_cuda else 1)
         self._points = {}
 
-    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
+    def sort(self, positions: wp.array) -> wp.array:
+        """Count the points into their bins and place them in bin order; returns the order."""
         n = positions.shape[0]
-        if n == 0:
-            return
         if n not in self._points:
             self._points[n] = tuple(wp.zeros(n, dtype=wp.int32, device=self.device) for _ in range(3))
         keys, rank, order = self._points[n]
@@ -297,9 +300,23 @@ class TiledSpreading:
         self.launches.launch(ibk.scan_bin_totals, 1, [self.column_start, self.offsets])
         self.launches.launch(ibk.add_column_starts, self.n_bins, [self.column_start, column_bins, self.offsets])
         self.launches.launch(ibk.place_in_bins, n, [keys, rank, self.offsets, order])
+        return order
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        if positions.shape[0] == 0:
+            return
+        order = self.sort(positions)
         self.launches.launch(ibk.spread_tiled, (self.n_bins, self.block),
                              [positions, forces, order, self.offsets, self.bins, self.origin, self.inv_h,
                               self.kernel, *force_density], block_dim=self.block)
+
+    def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
+        if positions.shape[0] == 0:
+            return
+        order = self.sort(positions)
+        self.launches.launch(ibk.interpolate_tiled, (self.n_bins + 1, self.block),
+                             [positions, order, self.offsets, self.bins, self.origin, self.inv_h, self.kernel,
+                              *velocity, out], block_dim=self.block)
 
 
 class IBIntegrator:
