@@ -44,22 +44,6 @@ def test_a_captured_step_replays_the_launched_step_bit_for_bit(tmp_path, device)
         np.testing.assert_array_equal(x, y)
 
 
-def test_a_captured_step_with_tiled_spreading_replays_the_launched_step_and_follows_the_atomic_run(tmp_path):
-    """[ib] spreading = "tiled" (bins counted and sorted on the device each step) can be captured:
-    the same 20 steps bit for bit; and they follow the atomic spreading's run to rounding (float64)."""
-    text = SCENE.replace('delta = "IB_4"', 'delta = "IB_4"\nspreading = "tiled"')
-    (captured, launched), _, _ = _pair(tmp_path, text)
-    assert captured.graph
-    assert [captured.step() for _ in range(20)] == [launched.step() for _ in range(20)]
-    for x, y in zip(_state(captured), _state(launched)):
-        np.testing.assert_array_equal(x, y)
-    (atomic, _), _, _ = _pair(tmp_path, SCENE)
-    for _ in range(20):
-        atomic.step()
-    for x, y in zip(_state(captured), _state(atomic)):
-        assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max()
-
-
 def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resume_is_exact(tmp_path):
     """[outlet] update_every_steps = 4: the captured run reads the CG outcome at the end of each block
     (inside it a record carries the last one read); the solves' iterations, the pressures, the fluxes

@@ -279,16 +279,14 @@ def _ib_fields(cells, precision: str, device: str):
 
 
 def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, repeat, counts):
-    """Link and target forces, spreading (atomic, tiled and gather) and interpolation (IB_5) on the
-    fluid grid, for the paper's count of points (about 600k: valve and tube) and 100k; sorted by cell
-    or shuffled. The tiled and gather rows include the binning, the sort and the offsets, rebuilt
-    every call as they are every step; a ``_prep`` row times the gather's alone, and each tiled or
-    gather row's note gives its largest difference from the atomic spread, relative to the largest
-    force density."""
+    """Link and target forces, spreading (atomic and gather) and interpolation (IB_5) on the fluid
+    grid, for the paper's count of points (about 600k: valve and tube) and 100k; sorted by cell or
+    shuffled. The gather rows include the binning, the sort and the offsets, rebuilt every call as
+    they are every step; a ``_prep`` row times those alone, and each gather row's note gives its
+    largest difference from the atomic spread, relative to the largest force density."""
     import warp as wp
 
     from .ib import LAW_EXPONENTIAL, IBCoupling, IBStructure, LagrangianBody
-    from .kernels import ib as ibk
 
     word = 4 if precision == "float32" else 8
     field_bytes = sum(int(np.prod(grid.face_shape(a))) for a in range(3)) * word
@@ -296,7 +294,6 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
     z_range = (grid.origin_cm[2] + 3 * grid.h_cm, grid.origin_cm[2] + grid.extent_cm[2] - 3 * grid.h_cm)
     coupling = IBCoupling(grid, "IB_5", device)
     gather = IBCoupling(grid, "IB_5", device, spreading="gather")
-    tiled = IBCoupling(grid, "IB_5", device, spreading="tiled")
     rng = np.random.default_rng(0)
     for count in counts:
         points, links = tube_lattice(count, radius, z_range, 0.5 * grid.h_cm)
@@ -325,22 +322,8 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: coupling.spread(x, f, force), repeat)
             record(f"spread_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
                    f"IB_5, {n} points x 3 components x 125 atomic adds")
-            ms = timer(lambda: tiled.spread(x, f, force), repeat)
-            difference = _spread_difference(coupling, tiled, x, f, force)
-            record(f"spread_tiled_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
-                   f"IB_5 through shared memory, bins of {ibk.TILE}^3 cells, {tiled.gathering.block} threads a bin, "
-                   f"with the counting sort; differs from atomic by {difference:.1e}")
-            if count == counts[-1] and wp.get_device(device).is_cuda:  # the CPU runs one thread a block
-                default = tiled.gathering.block
-                for block in (32, 64, 256):
-                    tiled.gathering.block = block
-                    ms = timer(lambda: tiled.spread(x, f, force), repeat)
-                    record(f"spread_tiled_{count // 1000}k_{order}_block{block}", ms,
-                           n * 2 * vec_bytes + 2 * field_bytes, f"as spread_tiled_{count // 1000}k_{order}, "
-                           f"{block} threads a bin")
-                tiled.gathering.block = default
             ms = timer(lambda: gather.spread(x, f, force), repeat)
-            difference = _spread_difference(coupling, gather, x, f, force)
+            difference = _gather_difference(coupling, gather, x, f, force)
             record(f"spread_gather_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
                    f"IB_5 by gathering, with the bins, sort and offsets; differs from atomic by {difference:.1e}")
             ms = timer(lambda: gather.prepare_gather(x, f, force), repeat)
@@ -363,12 +346,6 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
                    f"IB_5, {n} points x 3 components x 125 reads")
-            ms = timer(lambda: tiled.interpolate(x, velocity, u), repeat)
-            record(f"interp_tiled_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
-                   "IB_5 from the bins' patches in shared memory, with the counting sort")
-            ms = timer(lambda: tiled.gathering.sort(x), repeat)
-            record(f"tiled_sort_{count // 1000}k_{order}", ms, None,
-                   "the tiled transfers' counting sort alone (bins, counts, scan, placement)")
     if wp.get_device(device).is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)
@@ -376,10 +353,10 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
         record("sort_600k", ms, 600_000 * 16, "radix sort of (cell, point) pairs: the cost of sorting each step")
 
 
-def _spread_difference(atomic, other, x, forces, field) -> float:
-    """Largest |other - atomic| spread of the same points, relative to the largest |atomic|."""
+def _gather_difference(atomic, gather, x, forces, field) -> float:
+    """Largest |gather - atomic| spread of the same points, relative to the largest |atomic|."""
     results = []
-    for coupling in (atomic, other):
+    for coupling in (atomic, gather):
         for q in field:
             q.zero_()
         coupling.spread(x, forces, field)

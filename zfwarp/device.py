@@ -54,13 +54,11 @@ class RecordedLaunches:
         self.device = device
         self._commands = {}
 
-    def launch(self, kernel, dim, inputs: list, block_dim: int = 0, **scalars) -> None:
-        """``block_dim``: threads a block (0: the device's default)."""
-        key = (kernel.key, dim, block_dim, tuple(id(a) for a in inputs if isinstance(a, wp.array)))
+    def launch(self, kernel, dim, inputs: list, **scalars) -> None:
+        key = (kernel.key, dim, tuple(id(a) for a in inputs if isinstance(a, wp.array)))
         command = self._commands.get(key)
         if command is None:
-            command = wp.launch(kernel, dim=dim, inputs=inputs, device=self.device, record_cmd=True,
-                                block_dim=block_dim or None)
+            command = wp.launch(kernel, dim=dim, inputs=inputs, device=self.device, record_cmd=True)
             self._commands[key] = command
         for name, value in scalars.items():
             command.set_param_by_name(name, value)

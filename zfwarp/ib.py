@@ -33,11 +33,9 @@ class IBConfig:
                                     "builds the structure from the [valve] and [tube] blocks")
     delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
-    spreading: str = option("atomic", doc="how forces are spread: atomic adds per point; tiled: the points "
-                            "sorted into bins of 4^3 cells, each bin's sums in shared memory, then one atomic add a "
-                            "face, and interpolation from the bins' patches in shared memory (the same weights); or "
-                            "gathering per face from the points sorted into cells (no atomics)",
-                            choices=("atomic", "tiled", "gather"))
+    spreading: str = option("atomic", doc="how forces are spread: atomic adds per point, or gathering per face "
+                            "from the points sorted into cells (no atomics; the same weights)",
+                            choices=("atomic", "gather"))
 
 
 def load_body(path: str | Path) -> LagrangianBody:
@@ -142,13 +140,11 @@ class IBStructure:
 class IBCoupling:
     """Spreading and interpolation between points and the MAC faces of ``grid``.
 
-    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5),
-    ``tiled`` (``TiledSpreading``: the points counted into bins each call, a bin's sums in shared
-    memory, one atomic add a face it reaches; interpolation too goes through the bins) or ``gather`` (the points sorted into cells each call,
-    then one thread per run of faces of a column sums the points that reach them: no float atomics,
-    the same weights, float64 sums)."""
+    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5) or
+    ``gather`` (the points sorted into cells each call, then one thread per run of faces of a column
+    sums the points that reach them: no float atomics, the same weights, float64 sums)."""
 
-    SPREADING = ("atomic", "tiled", "gather")
+    SPREADING = ("atomic", "gather")
 
     def __init__(self, grid: Grid, kernel: str, device: str, spreading: str = "atomic"):
         if kernel not in ibk.KERNEL_NAMES:
@@ -163,9 +159,7 @@ class IBCoupling:
         self.origin = wp.vec3d(*grid.origin_cm)
         self.inv_h = wp.float64(1.0 / grid.h_cm)
         self.launches = RecordedLaunches(device)
-        self.gathering = {"gather": GatherSpreading, "tiled": TiledSpreading}.get(spreading)
-        if self.gathering is not None:
-            self.gathering = self.gathering(grid, self.kernel, device, self.launches)
+        self.gathering = GatherSpreading(grid, self.kernel, device, self.launches) if spreading == "gather" else None
 
     def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
         """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
@@ -181,9 +175,6 @@ class IBCoupling:
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
-        if self.spreading == "tiled":
-            self.gathering.interpolate(positions, velocity, out)
-            return
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
@@ -257,66 +248,6 @@ class GatherSpreading:
         self.launches.launch(ibk.gather_weights, (n, 3), [positions, forces, order, self.origin, self.inv_h,
                                                           self.kernel, weights])
         return weights
-
-
-class TiledSpreading:
-    """Spreading and interpolation through shared memory (kernels/ib.py ``spread_tiled``,
-    ``interpolate_tiled``). Each call: count the points into bins of ibk.TILE^3 cells (with each
-    point's rank in its bin), scan the counts into offsets (per column of bins along z, then the
-    columns), place the points in bin order, then one block of threads a bin. All on the device with
-    no host synchronisation, so it can be captured. The bin arrays take 12 bytes a bin, the point
-    arrays 12 bytes a point (made on the first call with a new count)."""
-
-    # threads a bin's block on CUDA (the CPU runs one a block); the shared patch is 3 x 9^3 words
-    BLOCK_CUDA = 128
-
-    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches, block: int | None = None):
-        self.kernel = kernel
-        self.device = device
-        self.origin = wp.vec3d(*grid.origin_cm)
-        self.inv_h = wp.float64(1.0 / grid.h_cm)
-        self.launches = launches
-        shape = [-(-(n + 2 * ibk.BIN_PAD) // ibk.TILE) for n in grid.shape]
-        self.bins = wp.vec3i(*shape)
-        self.n_bins = int(np.prod(shape))
-        self.counts = wp.zeros(self.n_bins + 1, dtype=wp.int32, device=device)  # the last: the discard bin
-        self.offsets = wp.zeros(self.n_bins + 1, dtype=wp.int32, device=device)
-        self.column_start = wp.zeros(shape[0] * shape[1], dtype=wp.int32, device=device)
-        self.block = block or (self.BLOCK_CUDA if wp.get_device(device).is_cuda else 1)
-        self._points = {}
-
-    def sort(self, positions: wp.array) -> wp.array:
-        """Count the points into their bins and place them in bin order; returns the order."""
-        n = positions.shape[0]
-        if n not in self._points:
-            self._points[n] = tuple(wp.zeros(n, dtype=wp.int32, device=self.device) for _ in range(3))
-        keys, rank, order = self._points[n]
-        column_bins = int(self.bins[2])
-        self.counts.zero_()
-        self.launches.launch(ibk.count_tile_bins, n, [positions, self.origin, self.inv_h, self.bins, keys, rank,
-                                                      self.counts])
-        self.launches.launch(ibk.scan_bin_columns, self.column_start.shape[0],
-                             [self.counts, column_bins, self.offsets, self.column_start])
-        self.launches.launch(ibk.scan_bin_totals, 1, [self.column_start, self.offsets])
-        self.launches.launch(ibk.add_column_starts, self.n_bins, [self.column_start, column_bins, self.offsets])
-        self.launches.launch(ibk.place_in_bins, n, [keys, rank, self.offsets, order])
-        return order
-
-    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        if positions.shape[0] == 0:
-            return
-        order = self.sort(positions)
-        self.launches.launch(ibk.spread_tiled, (self.n_bins, self.block),
-                             [positions, forces, order, self.offsets, self.bins, self.origin, self.inv_h,
-                              self.kernel, *force_density], block_dim=self.block)
-
-    def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
-        if positions.shape[0] == 0:
-            return
-        order = self.sort(positions)
-        self.launches.launch(ibk.interpolate_tiled, (self.n_bins + 1, self.block),
-                             [positions, order, self.offsets, self.bins, self.origin, self.inv_h, self.kernel,
-                              *velocity, out], block_dim=self.block)
 
 
 class IBIntegrator:

@@ -1,5 +1,4 @@
-"""The binned spreadings, gather and tiled (shared memory), against the atomic reference: the same sums of
-the same weights, in any order; and the tiled interpolation against the direct one."""
+"""Gather spreading against the atomic reference: the same sums of the same weights, in any order."""
 
 import numpy as np
 import pytest
@@ -12,7 +11,6 @@ from zfwarp.ib import IBConfig, IBCoupling
 # odd sizes, so that a mix-up of the axes' bin counts or face shapes shows
 GRID = Grid((9, 7, 11), 1.0e-3, (-4.5e-3, -3.5e-3, 0.0))
 KERNELS = ("IB_4", "IB_5", "BSPLINE_3")
-BINNED = ("gather", "tiled")
 
 
 def _points(rng, n):
@@ -35,76 +33,21 @@ def _spread(mode, kernel, precision, points, forces, device, start=None, faces_p
     return coupling, [f.numpy().astype(np.float64) for f in field]
 
 
-@pytest.mark.parametrize("mode", BINNED)
 @pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_binned_spread_equals_the_atomic_spread(device, mode, kernel, precision, rtol):
+def test_gather_spread_equals_the_atomic_spread(device, kernel, precision, rtol):
     rng = np.random.default_rng(21)
     points = _points(rng, 400)
     forces = rng.standard_normal(points.shape)
     # onto a field that already holds a force: both add to it
     start = [rng.standard_normal(GRID.face_shape(a)) * 1e8 for a in range(3)]
     _, atomic = _spread("atomic", kernel, precision, points, forces, device, start)
-    _, binned = _spread(mode, kernel, precision, points, forces, device, start)
+    _, gather = _spread("gather", kernel, precision, points, forces, device, start)
     for a in range(3):
         spread_part = atomic[a] - start[a]
         assert np.count_nonzero(spread_part) > 0.1 * spread_part.size  # the points reach most faces
         scale = np.abs(spread_part).max()
-        assert np.abs(binned[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(binned[a] - atomic[a]).max() / scale)
-
-
-def _interpolate(mode, kernel, precision, points, velocity, device, block=None):
-    real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
-    coupling = IBCoupling(GRID, kernel, device, spreading=mode)
-    if block:
-        coupling.gathering.block = block
-    out = wp.array(np.full(points.shape, 7.0), dtype=vec, device=device)  # every row is written
-    coupling.interpolate(wp.array(points, dtype=vec, device=device),
-                         [wp.array(q, dtype=real, device=device) for q in velocity], out)
-    return out.numpy().astype(np.float64)
-
-
-@pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
-@pytest.mark.parametrize("kernel", KERNELS)
-def test_tiled_interpolation_equals_the_direct_one(device, kernel, precision, rtol):
-    """The same sums in the same order from the patch in shared memory (on the CPU bit for bit);
-    points whose support misses the grid get 0."""
-    rng = np.random.default_rng(17)
-    points = _points(rng, 400)
-    points[:3] = 1.0  # 1 cm away: the discard bin
-    velocity = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
-    direct = _interpolate("atomic", kernel, precision, points, velocity, device)
-    tiled = _interpolate("tiled", kernel, precision, points, velocity, device)
-    assert np.all(direct[:3] == 0.0)
-    assert np.count_nonzero(direct) > 0.25 * direct.size  # (many points lie beyond the walls)
-    assert np.abs(tiled - direct).max() <= rtol * np.abs(direct).max()
-    if device == "cpu":
-        np.testing.assert_array_equal(tiled, direct)
-
-
-@pytest.mark.parametrize("block", [32, 96])
-def test_tiled_transfers_with_a_block_of_threads_a_bin_equal_the_direct_ones(block):
-    """The GPU's block of threads a bin, run on the CPU as Warp runs blocks there when asked
-    (``enable_cpu_blocks``): the split of a bin's items between the lanes, the shared patch's
-    scatter-adds and flush (spreading), its load (interpolation)."""
-    rng = np.random.default_rng(13)
-    points = _points(rng, 200)
-    forces = rng.standard_normal(points.shape)
-    velocity = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
-    _, atomic = _spread("atomic", "IB_5", "float64", points, forces, "cpu")
-    direct = _interpolate("atomic", "IB_5", "float64", points, velocity, "cpu")
-    coupling = IBCoupling(GRID, "IB_5", "cpu", spreading="tiled")
-    coupling.gathering.block = block
-    field = [wp.zeros(GRID.face_shape(a), dtype=wp.float64) for a in range(3)]
-    wp.config.enable_cpu_blocks = True
-    try:
-        coupling.spread(wp.array(points, dtype=wp.vec3d), wp.array(forces, dtype=wp.vec3d), field)
-        tiled = _interpolate("tiled", "IB_5", "float64", points, velocity, "cpu", block=block)
-    finally:
-        wp.config.enable_cpu_blocks = False
-    for a in range(3):
-        assert np.abs(field[a].numpy() - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
-    np.testing.assert_array_equal(tiled, direct)
+        assert np.abs(gather[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(gather[a] - atomic[a]).max() / scale)
 
 
 @pytest.mark.parametrize("faces_per_thread, y_first", [(1, False), (3, False), (16, False), (3, True)])
@@ -121,12 +64,11 @@ def test_gather_spread_in_runs_of_faces_equals_the_atomic_spread(device, faces_p
         assert np.abs(gather[a] - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
 
 
-@pytest.mark.parametrize("mode", BINNED)
-def test_binned_spreading_resorts_moved_points_each_call(device, mode):
+def test_gather_resorts_moved_points_each_call(device):
     """The bins and stencils are rebuilt from the positions of each call (they move every step)."""
     rng = np.random.default_rng(5)
     real, vec = wp.float64, wp.vec3d
-    coupling = IBCoupling(GRID, "IB_5", device, spreading=mode)
+    coupling = IBCoupling(GRID, "IB_5", device, spreading="gather")
     x = wp.zeros(300, dtype=vec, device=device)
     forces = wp.array(rng.standard_normal((300, 3)), dtype=vec, device=device)
     field = [wp.zeros(GRID.face_shape(a), dtype=real, device=device) for a in range(3)]
@@ -141,14 +83,13 @@ def test_binned_spreading_resorts_moved_points_each_call(device, mode):
             assert np.abs(field[a].numpy() - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
 
 
-@pytest.mark.parametrize("mode", BINNED)
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_binned_spread_is_the_adjoint_of_interpolation(device, mode, kernel):
-    """<S F, u> h^3 = <F, J u>, with S binned and J the interpolation kernel."""
+def test_gather_spread_is_the_adjoint_of_interpolation(device, kernel):
+    """<S F, u> h^3 = <F, J u>, with S by gathering and J the interpolation kernel."""
     rng = np.random.default_rng(3)
     points = _points(rng, 200)
     forces = rng.standard_normal(points.shape)
-    coupling, f = _spread(mode, kernel, "float64", points, forces, device)
+    coupling, f = _spread("gather", kernel, "float64", points, forces, device)
     u_np = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
     U = wp.zeros(len(points), dtype=wp.vec3d, device=device)
     coupling.interpolate(wp.array(points, dtype=wp.vec3d, device=device),
@@ -160,7 +101,6 @@ def test_binned_spread_is_the_adjoint_of_interpolation(device, mode, kernel):
 
 def test_spreading_option():
     assert parse_section(IBConfig, {"spreading": "gather"}, "<test>").spreading == "gather"
-    assert parse_section(IBConfig, {"spreading": "tiled"}, "<test>").spreading == "tiled"
     assert parse_section(IBConfig, {}, "<test>").spreading == "atomic"
     with pytest.raises(ConfigError, match="spreading"):
         parse_section(IBConfig, {"spreading": "scatter"}, "<test>")
@@ -168,7 +108,7 @@ def test_spreading_option():
         IBCoupling(GRID, "IB_5", "cpu", spreading="scatter")
 
 
-def test_a_coupled_run_with_binned_spreading_follows_the_atomic_one(tmp_path):
+def test_a_coupled_run_with_gather_spreading_follows_the_atomic_one(tmp_path):
     """The scene option reaches the coupling: a stretched ring of linked points pulls the fluid for a
     few steps; positions and velocities agree to rounding (float64)."""
     from zfwarp.ib import LAW_LINEAR, LagrangianBody
@@ -183,7 +123,7 @@ def test_a_coupled_run_with_binned_spreading_follows_the_atomic_one(tmp_path):
     body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
                           np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
     results = {}
-    for mode in ("atomic", *BINNED):
+    for mode in ("atomic", "gather"):
         path = tmp_path / f"{mode}.toml"
         path.write_text(f"""
 name = "ring_{mode}"
@@ -208,7 +148,6 @@ spreading = "{mode}"
         results[mode] = (simulation.positions_numpy(), simulation.point_velocities_numpy())
     moved = np.abs(results["atomic"][0] - points).max()
     assert moved > 0
+    assert np.abs(results["gather"][0] - results["atomic"][0]).max() <= 1e-9 * moved
     speed = np.abs(results["atomic"][1]).max()
-    for mode in BINNED:
-        assert np.abs(results[mode][0] - results["atomic"][0]).max() <= 1e-9 * moved
-        assert np.abs(results[mode][1] - results["atomic"][1]).max() <= 1e-9 * speed
+    assert np.abs(results["gather"][1] - results["atomic"][1]).max() <= 1e-9 * speed
