@@ -4,11 +4,13 @@ and the step as ``Simulation.step`` runs it (with the host's work and read-backs
     python benchmarks/step_profile.py --config configs/zebrafish_coarse_mask.toml --device cuda \
         [--steps 200] [--json FILE]
 
-Three numbers a step, after 20 steps from rest:
+Numbers a step, after 20 steps from rest:
 - ``step_ms``: ``Simulation.step`` called ``--steps`` times (what the time loop of simulate pays,
   less its recording);
 - ``graph_ms``: the step's captured graph replayed ``--steps`` times back to back (the device's
   time for the step; the host only launches);
+- with an outlet block of K > 1 steps, ``block_step_ms`` and ``block_graph_ms``: the same through
+  ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K;
 - ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
   activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps.
 The gap between step_ms and graph_ms is the host's part: its read-backs of the fluxes and the
@@ -79,7 +81,17 @@ def main(argv=None) -> int:
     out["step_ms"] = wall_ms(sim.step, args.steps, args.device)
     if sim.graph:
         out["graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_step), args.steps, args.device)
-    out["cg_iterations_mean"] = float(np.mean(sim.fluid.poisson.iterations[-args.steps:]))
+        sim.fluid.poisson.discard_unread()  # the replays' solves, which no step accounted for
+        block = sim.outlet_every_steps
+        if block > 1:
+            while sim._block_steps:  # to a block's start
+                sim.step()
+            blocks = max(1, args.steps // block)
+            out["block_step_ms"] = wall_ms(lambda: sim.advance(block), blocks, args.device) / block
+            out["block_graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_block), blocks,
+                                            args.device) / block
+            sim.fluid.poisson.discard_unread()
+    out["cg_iterations_mean"] = float(np.mean(sim.fluid.poisson.iterations[-args.steps:] or [0]))
     if wp.get_device(args.device).is_cuda:
         rows = kernel_table(scene, model, args.device, max(1, args.steps // 10))
         out["kernels"] = rows

@@ -21,6 +21,13 @@ def extrapolate(x: wp.array(dtype=Any), previous: wp.array(dtype=Any)):
     previous[i] = now
 
 
+@wp.kernel
+def copy_row(src: wp.array2d(dtype=Any), row: int, dest: wp.array(dtype=Any)):
+    """dest <- src[row]; one thread an entry."""
+    i = wp.tid()
+    dest[i] = src[row, i]
+
+
 _LARGEST = wp.constant(wp.float64(1.7976931348623157e308))
 
 
@@ -62,6 +69,6 @@ def count_nonfinite(x: wp.array(dtype=Any), out: wp.array(dtype=wp.float64), slo
         wp.atomic_add(out, slot, wp.float64(1.0))
 
 
-declare_real_overloads(add_scalar, extrapolate, max_abs_3d)
+declare_real_overloads(add_scalar, extrapolate, copy_row, max_abs_3d)
 for _vec in (wp.vec3f, wp.vec3d):
     wp.overload(count_nonfinite, [wp.array(dtype=_vec), wp.array(dtype=wp.float64), int])

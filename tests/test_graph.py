@@ -3,6 +3,10 @@ CPU graph here) against the same step launched kernel by kernel, and the pressur
 the device (``wp.capture_while``) with its outcomes read afterwards: converged, b = 0, the cap, a
 non-finite residual."""
 
+import subprocess
+import sys
+
+import h5py
 import numpy as np
 import pytest
 import warp as wp
@@ -12,6 +16,7 @@ from test_resume import SCENE
 from zfwarp.errors import ConfigError, SolverError
 from zfwarp.fluid.boundary import cell_flags
 from zfwarp.fluid.poisson import PressureSolver
+from zfwarp.output.checkpoint import checkpoint_path, read_checkpoint
 from zfwarp.grid import Grid
 from zfwarp.scene import load_scene
 from zfwarp.simulate import load_structure
@@ -42,6 +47,61 @@ def test_a_captured_step_replays_the_launched_step_bit_for_bit(tmp_path, device)
     assert max(captured.fluid.poisson.iterations) > 0
     for x, y in zip(_state(captured), _state(launched)):
         np.testing.assert_array_equal(x, y)
+
+
+def test_a_block_of_steps_as_one_graph_replays_the_steps_one_by_one(tmp_path):
+    """[outlet] update_every_steps = 4 and ``advance`` in chunks that a block fits in or not (it runs
+    a whole block as one graph only from a block's start): every record, solve and field is that of
+    the same steps captured one by one, and of the launched steps."""
+    text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4')
+    (blocks, launched), scene, model = _pair(tmp_path, text)
+    single = Simulation(scene, "cpu", model, graph=True)
+    a = []
+    for chunk in (5, 3, 9, 4, 2, 6, 8, 1, 4):
+        a += blocks.advance(chunk)
+    assert blocks._captured_block is not None
+    assert len(a) == blocks.step_count < 42
+    b = [single.step() for _ in range(len(a))]
+    c = [launched.step() for _ in range(len(a))]
+    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_valve_ml_s,  # noqa: E731
+                              r.q_outlet_ml_s) for r in records]
+    assert a == b
+    assert strip(a) == strip(c)
+    assert blocks.fluid.poisson.iterations == single.fluid.poisson.iterations == launched.fluid.poisson.iterations
+    for x, y, z in zip(_state(blocks), _state(single), _state(launched)):
+        np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(x, z)
+
+
+def test_simulate_with_graphs_of_whole_blocks_writes_the_launched_runs_files(tmp_path):
+    """``python -m zfwarp.simulate`` with a block outlet: its time loop stops the blocks' graphs at
+    every check, sample, snapshot and checkpoint (a checkpoint every 10 steps, blocks of 4); the time
+    series (but the solves' iterations inside a block) and the last checkpoint are those of the run
+    launched kernel by kernel, bit for bit."""
+    text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4').replace(
+        "checkpoint_every_steps = 20", "checkpoint_every_steps = 10\nsample_every_steps = 6")
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    series = {}
+    for graph in ("on", "off"):
+        out = tmp_path / graph
+        done = subprocess.run([sys.executable, "-m", "zfwarp.simulate", "--config", str(path), "--out", str(out),
+                               "--steps", "46", "--no-progress", "--graph", graph], capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 0, done.stderr
+        with h5py.File(out / "timeseries.h5") as f:
+            series[graph] = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
+        series[graph]["checkpoint"] = read_checkpoint(checkpoint_path(out, 46)).arrays
+    assert series["on"].keys() == series["off"].keys() and len(series["on"]["t_s"]) > 5
+    for name, values in series["on"].items():
+        if name not in ("checkpoint", "cg_iterations"):
+            np.testing.assert_array_equal(values, series["off"][name], err_msg=name)
+    # with a graph the solves are read at a block's end (a row inside a block has the last read)
+    block_end = series["on"]["step"] % 4 == 0
+    assert block_end.sum() >= 3
+    np.testing.assert_array_equal(series["on"]["cg_iterations"][block_end], series["off"]["cg_iterations"][block_end])
+    for name in ("fluid_velocity_w", "ib_positions"):
+        np.testing.assert_array_equal(series["on"]["checkpoint"][name], series["off"]["checkpoint"][name])
 
 
 def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resume_is_exact(tmp_path):

@@ -227,6 +227,12 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
         record("fsi_step" if graph else "fsi_step_launched", timer(sim.step, repeat), None,
                f"{scene.name}: the whole coupled step, {how}, "
                f"{float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
+        block = sim.outlet_every_steps
+        if graph and block > 1:
+            while sim._block_steps:  # to a block's start
+                sim.step()
+            record("fsi_step_block", timer(lambda: sim.advance(block), repeat) / block, None,
+                   f"{scene.name}: the whole coupled step, a block of {block} steps one captured graph")
     p_v, p_ao, dt = sim.last.p_v_dyn_cm2, sim.last.p_ao_dyn_cm2, sim.dt_s
     before = len(poisson.iterations)
     record("fluid_step", timer(lambda: sim.fluid.step(dt, p_v, p_ao), repeat), None,

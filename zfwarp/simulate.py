@@ -194,24 +194,34 @@ def _time_loop(sim, recorder: Recorder, checkpointer: Checkpointer, steps: int, 
     last_good.capture(first - 1, sim.time_s)
     bar = tqdm(total=steps, initial=first - 1, unit="step", disable=not progress, dynamic_ncols=True)
     stopped = None
+    # the steps at which the loop reads the device (checks, samples, snapshots, checkpoints) end the
+    # chunks that Simulation.advance may run as graphs of whole outlet blocks
+    intervals = [monitor.every, *recorder.every.values()]
     try:
         with StopRequest() as stop:
-            for n in range(first, steps + 1):
+            n = first - 1
+            while n < steps:
+                stop_at = min([steps] + [(n // every + 1) * every for every in intervals])
                 try:
-                    record = sim.step()
+                    records = sim.advance(stop_at - n)
                 except SolverError as err:
-                    raise InstabilityError(f"unstable at step {n}, t = {sim.time_s:.6g} s: {err}") from None
-                speed = None
-                if n % recorder.every["sample"] == 0 or monitor.due(n) or n == steps:
-                    # reduced on the device (three numbers read back), then copied device to device
-                    speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
-                                          sim.integrator.structure.positions if sim.integrator is not None else None)
-                    last_good.capture(n, sim.time_s)
-                if recorder.after_step(n, record, speed):
-                    bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
-                                        f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
-                                        f"Q={record.q_valve_ml_s / ML_PER_UL:.3g} ul/s")
-                bar.update(1)
+                    raise InstabilityError(f"unstable at step {sim.step_count}, t = {sim.time_s:.6g} s: "
+                                           f"{err}") from None
+                for record in records:
+                    n += 1
+                    speed = None
+                    if n % recorder.every["sample"] == 0 or monitor.due(n) or n == steps:
+                        # reduced on the device (three numbers read back), then copied device to device
+                        speed = monitor.check(n, sim.time_s, dt, sim.fluid.state.velocity,
+                                              sim.integrator.structure.positions if sim.integrator is not None
+                                              else None)
+                        last_good.capture(n, sim.time_s)
+                    if recorder.after_step(n, record, speed):
+                        bar.set_postfix_str(f"t={sim.time_s * 1e3:.2f} ms "
+                                            f"P_V={dyn_cm2_to_mmhg(record.p_v_dyn_cm2):.3f} "
+                                            f"P_Ao={dyn_cm2_to_mmhg(record.p_ao_dyn_cm2):.3f} mmHg "
+                                            f"Q={record.q_valve_ml_s / ML_PER_UL:.3g} ul/s")
+                bar.update(len(records))
                 if n % recorder.every["checkpoint"] == 0 or n == steps or stop.requested:
                     path = checkpointer.write(n)
                 if stop.requested:

@@ -10,8 +10,11 @@ One step t_n -> t_n + dt:
    the device in float64; the RCR advances by backward Euler with the outlet flux (fsi.md 5).
 
 Steps 2 and 3 are device work only (``enqueue_step``), so that on the GPU a step can be one CUDA
-graph: the host's part of a step is then the two pressures, one graph launch and, once a block,
-the read-back of the fluxes and of the pressure solves' outcome.
+graph: the host's part of a step is then the two pressures, one graph launch and, once a block of
+``[outlet] update_every_steps`` steps, the read-back of the fluxes and of the pressure solves'
+outcome. ``advance`` goes further: a whole block of steps is one graph (the block's inlet pressures
+written to the device at once, the outlet's held over the block as the RCR is), so the host's part
+is one write and one launch a block.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ import warp as wp
 
 from .errors import ConfigError
 from .fluid.boundary import lumen_mask
+from .device import HostValues
 from .fluid.solver import FluidSolver
-from .kernels import mac
+from .kernels import arrays, mac
 from .units import mmhg_to_dyn_cm2
 
 INLET, VALVE, OUTLET = 0, 1, 2
@@ -148,6 +152,10 @@ class Simulation:
             raise ConfigError(f"{scene.source}: a captured step (--graph on) needs {obstacle}")
         self.graph = not obstacle if graph is None else graph
         self._captured_step = None
+        self._captured_block = None
+        # the lumen pressures of every step of a block, copied row by row inside the block's graph
+        self._block_pressures = wp.zeros((self.outlet_every_steps, 2), dtype=self.fluid.real, device=device)
+        self._block_pressure_values = HostValues(self._block_pressures.flatten())
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
@@ -207,6 +215,36 @@ class Simulation:
             wp.capture_launch(self._captured_step)
         else:
             self._enqueue_step(dt)
+        return self._account(p_v, p_ao)
+
+    def advance(self, max_steps: int) -> list[StepRecord]:
+        """Up to ``max_steps`` steps (at least one), the same as as many ``step`` calls, bit for bit.
+        Where a whole outlet block fits, with ``graph``, it is one captured graph of its steps: the
+        device state is then that of the block's end until the last step's record is returned, so
+        read the device only between calls. Returns each step's record."""
+        k, dt = self.outlet_every_steps, self.dt_s
+        if not (self.graph and k > 1 and self._block_steps == 0 and self.step_count >= 1 and max_steps >= k):
+            return [self.step()]
+        p_ao = self.outlet.outlet_pressure_dyn_cm2()  # held over the block: the RCR advances at its end
+        t, p_v = self.time_s, []
+        for _ in range(k):
+            t += dt  # as the step count's time accumulates, so each P_V is the one ``step`` computes
+            p_v.append(self.inlet.pressure_dyn_cm2(t))
+        self._block_pressure_values.write(np.array([(p, p_ao) for p in p_v]).ravel())
+        if self._captured_block is None:
+            with wp.ScopedCapture(device=self.device) as capture:
+                for row in range(k):
+                    wp.launch(arrays.copy_row, dim=2, inputs=[self._block_pressures, row, self.fluid.lumen_pressure],
+                              device=self.device)
+                    self._enqueue_step(dt)
+            self._captured_block = capture.graph
+        wp.capture_launch(self._captured_block)
+        return [self._account(p, p_ao) for p in p_v]
+
+    def _account(self, p_v: float, p_ao: float) -> StepRecord:
+        """The host's part of a step after its device work: the step count and, at the end of an
+        outlet block, the read-back of the block's fluxes and solves and the RCR's advance."""
+        dt = self.dt_s
         self.stepper.account_step(dt)
         iterations = self.last.cg_iterations if self.graph else self.fluid.poisson.finish()
         self._block_steps += 1
@@ -322,4 +360,4 @@ class Simulation:
         self.last = StepRecord(**{f.name: state[f"last_{f.name}"] for f in dataclasses.fields(StepRecord)})
         if self.integrator is not None:
             self.integrator.time_s = float(state["ib_time_s"])
-        self._captured_step = None  # captured for the step count it had
+        self._captured_step = self._captured_block = None  # captured for the step count they had
