@@ -44,6 +44,20 @@ def test_build_writes_the_model_and_its_summary(tmp_path, run_module):
                       "--no-pictures").returncode == 0
 
 
+def test_without_pyvista_the_build_writes_the_model_and_says_what_it_left_out(tmp_path, monkeypatch, capsys):
+    """A GPU machine without pyvista: model.h5 and the summary, no VTK files, one line saying so."""
+    import importlib.util
+
+    from zfwarp.build_valve import main
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pyvista" else find_spec(name, *a))
+    out = tmp_path / "out"
+    assert main(["--config", scene(tmp_path), "--out", str(out), "--no-pictures"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["model.h5", "model_summary.json"]
+    assert "skipped the VTK files and pictures: pyvista is not installed" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("extra, key", [
     ("radius_um = -10.0", "radius_um"),
     ("commissure_height_um = 10.0", "commissure_height_um"),

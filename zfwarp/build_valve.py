@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import shutil
 import tempfile
 import time
@@ -48,13 +49,17 @@ def _check_out(path: Path, overwrite: bool) -> None:
 
 
 def write_outputs(built, directory: Path, pictures: bool) -> dict:
-    """All files of a build into ``directory``; returns the time each writer took."""
+    """All files of a build into ``directory``; returns the time each writer took. Without pyvista
+    (a GPU machine may lack it) the VTK files are left out: the model file is what a run reads."""
     from .valve.model import KIND_TUBE, save_h5, write_vtp
     times = {}
     start = time.perf_counter()
     model, mesh = built.model, built.mesh
     save_h5(model, directory / "model.h5")
     times["write_h5_s"] = round(time.perf_counter() - start, 3)
+    if importlib.util.find_spec("pyvista") is None:
+        built.summary["skipped"] = "the VTK files and pictures: pyvista is not installed"
+        return times
 
     start = time.perf_counter()
     grid_links = built.law.links[built.law.has_law]
@@ -155,6 +160,8 @@ def main(argv=None) -> int:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
     print(report(built.summary))
+    if "skipped" in built.summary:
+        print(f"skipped {built.summary['skipped']}")
     print(f"wrote {out}/")
     return 0
 
