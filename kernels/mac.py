@@ -332,12 +332,22 @@ def divergence(
 
 
 @wp.kernel
-def z_plane_flux(w: wp.array3d(dtype=Any), k: int, mask: wp.array2d(dtype=wp.int32), area: wp.float64, slot: int,
-                 out: wp.array(dtype=wp.float64)):
-    """out[slot] += the volume flux through the z-faces of plane k where ``mask`` is set (float64)."""
-    i, j = wp.tid()
-    if mask[i, j] != 0:
-        wp.atomic_add(out, slot, wp.float64(w[i, j, k]) * area)
+def z_plane_fluxes(w: wp.array3d(dtype=Any), planes: wp.vec3i, masks: wp.array3d(dtype=wp.int32), area: wp.float64,
+                   out: wp.array(dtype=wp.float64)):
+    """out[n] += the volume flux through the z-faces of plane planes[n] where masks[n] is set, for
+    n = 0, 1, 2 (float64); one block a plane (dim (3, block_dim)): each thread sums its share of the
+    faces, the block adds the sums, one add a plane (the same-address atomics of one thread a face
+    took 10 us a plane on the GPU)."""
+    n, lane = wp.tid()
+    k = planes[n]
+    ny = masks.shape[2]
+    total = wp.float64(0.0)
+    for e in range(lane, masks.shape[1] * ny, wp.block_dim()):
+        if masks[n, e / ny, e % ny] != 0:
+            total += wp.float64(w[e / ny, e % ny, k]) * area
+    plane_total = wp.tile_sum(wp.tile(total))
+    if lane == 0:
+        out[n] += plane_total[0]
 
 
-declare_real_overloads(momentum_predict, pressure_rhs, project, divergence, z_plane_flux)
+declare_real_overloads(momentum_predict, pressure_rhs, project, divergence, z_plane_fluxes)

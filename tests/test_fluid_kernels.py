@@ -95,3 +95,25 @@ def test_solid_cells_make_the_same_duct_as_the_box_walls(device):
     outside[2:8, 3:7] = False
     assert np.abs(w1[outside]).max() == 0.0
     np.testing.assert_allclose(cut.pressure_numpy()[2:8, 3:7], box.pressure_numpy(), rtol=1e-9)
+
+
+@pytest.mark.parametrize("block", [1, 64])
+def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block):
+    """kernels/mac.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a
+    plane's block summing its share (blocks of 64 as Warp runs them on the CPU when asked), added to
+    what the sums already hold."""
+    from zfwarp.kernels import mac
+
+    rng = np.random.default_rng(4)
+    w = rng.standard_normal((7, 5, 9))
+    masks = rng.integers(0, 2, (3, 7, 5)).astype(np.int32)
+    planes = (0, 4, 8)
+    out = wp.array([1.0, -2.0, 3.0], dtype=wp.float64)
+    wp.config.enable_cpu_blocks = block > 1
+    try:
+        wp.launch(mac.z_plane_fluxes, dim=(3, block), block_dim=block, inputs=[
+            wp.array(w, dtype=wp.float64), wp.vec3i(*planes), wp.array(masks, dtype=wp.int32), wp.float64(0.25), out])
+    finally:
+        wp.config.enable_cpu_blocks = False
+    expected = [start + 0.25 * float((w[:, :, k] * m).sum()) for start, k, m in zip((1.0, -2.0, 3.0), planes, masks)]
+    np.testing.assert_allclose(out.numpy(), expected, rtol=1e-14)

@@ -33,7 +33,7 @@ from .fluid.solver import FluidSolver
 from .kernels import arrays, mac
 from .units import mmhg_to_dyn_cm2
 
-INLET, VALVE, OUTLET = 0, 1, 2
+FLUX_BLOCK_CUDA = 256  # threads a plane of the fluxes' reduction
 
 
 class ConstantInlet:
@@ -159,14 +159,15 @@ class Simulation:
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
-        planes = ((INLET, 0, self.fluid.boundary.lumen_lo), (VALVE, self.valve_plane, self._ring_mask()),
-                  (OUTLET, grid.shape[2], self.fluid.boundary.lumen_hi))
-        self._flux_masks = [wp.array(mask.astype(np.int32), dtype=wp.int32, device=device) for _, _, mask in planes]
-        self._flux_launches = [
-            wp.launch(mac.z_plane_flux, dim=grid.shape[:2], device=device, record_cmd=True,
-                      inputs=[self.fluid.state.velocity[2], k, mask, wp.float64(grid.h_cm ** 2), slot,
-                              self._fluxes])
-            for (slot, k, _), mask in zip(planes, self._flux_masks)]
+        # the z-planes and masks of the fluxes, in the order of their slots: inlet, annulus ring, outlet
+        self._flux_planes = wp.vec3i(0, self.valve_plane, grid.shape[2])
+        masks = (self.fluid.boundary.lumen_lo, self._ring_mask(), self.fluid.boundary.lumen_hi)
+        self._flux_masks = wp.array(np.stack(masks).astype(np.int32), dtype=wp.int32, device=device)
+        block = FLUX_BLOCK_CUDA if wp.get_device(device).is_cuda else 1
+        self._flux_launch = wp.launch(mac.z_plane_fluxes, dim=(3, block), block_dim=block, device=device,
+                                      record_cmd=True, inputs=[self.fluid.state.velocity[2], self._flux_planes,
+                                                               self._flux_masks, wp.float64(grid.h_cm ** 2),
+                                                               self._fluxes])
         self.last = StepRecord(0, self.inlet.pressure_dyn_cm2(0.0), self.outlet.outlet_pressure_dyn_cm2(),
                                0.0, 0.0, 0.0)
 
@@ -271,17 +272,15 @@ class Simulation:
 
     def _enqueue_step(self, dt_s: float) -> None:
         self.stepper.enqueue_step(dt_s)
-        for cmd in self._flux_launches:
-            cmd.launch()
+        self._flux_launch.launch()
 
     def fluxes_ml_s(self) -> tuple[float, float, float]:
         """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
         the block's running sums are left as they are."""
         self._probe.zero_()
-        for cmd in self._flux_launches:
-            cmd.set_param_by_name("out", self._probe)
-            cmd.launch()
-            cmd.set_param_by_name("out", self._fluxes)
+        self._flux_launch.set_param_by_name("out", self._probe)
+        self._flux_launch.launch()
+        self._flux_launch.set_param_by_name("out", self._fluxes)
         return tuple(float(q) for q in self._probe.numpy())
 
     def _ring_mask(self) -> np.ndarray:
