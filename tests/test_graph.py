@@ -3,6 +3,7 @@ CPU graph here) against the same step launched kernel by kernel, and the pressur
 the device (``wp.capture_while``) with its outcomes read afterwards: converged, b = 0, the cap, a
 non-finite residual."""
 
+import json
 import subprocess
 import sys
 
@@ -79,7 +80,8 @@ def test_simulate_with_graphs_of_whole_blocks_writes_the_launched_runs_files(tmp
     series (but the solves' iterations inside a block) and the last checkpoint are those of the run
     launched kernel by kernel, bit for bit."""
     text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4').replace(
-        "checkpoint_every_steps = 20", "checkpoint_every_steps = 10\nsample_every_steps = 6")
+        "checkpoint_every_steps = 20", "checkpoint_every_steps = 10\nsample_every_steps = 6\n"
+        "structure_every_s = 1.0\nfields_every_s = 1.0")
     path = tmp_path / "scene.toml"
     path.write_text(text)
     series = {}
@@ -92,6 +94,10 @@ def test_simulate_with_graphs_of_whole_blocks_writes_the_launched_runs_files(tmp
         with h5py.File(out / "timeseries.h5") as f:
             series[graph] = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
         series[graph]["checkpoint"] = read_checkpoint(checkpoint_path(out, 46)).arrays
+        series[graph]["blocks"] = json.loads((out / "summary.json").read_text())["steps_in_block_graphs"]
+    # the blocks that start at a block's start and end by the next check (every 10 steps) or sample
+    # (every 6): 13-16, 21-24, 25-28, 33-36, 37-40
+    assert (series["on"].pop("blocks"), series["off"].pop("blocks")) == (20, 0)
     assert series["on"].keys() == series["off"].keys() and len(series["on"]["t_s"]) > 5
     for name, values in series["on"].items():
         if name not in ("checkpoint", "cg_iterations"):

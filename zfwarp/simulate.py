@@ -103,13 +103,20 @@ def duct_reference(scene: Scene, solver) -> float | None:
     return duct_flow_rate(a, c, G, scene.fluid.viscosity_poise)
 
 
+def _graph_words(sim) -> str:
+    if sim.outlet_every_steps == 1:
+        return "each step one captured graph"
+    return (f"each step one captured graph, a block of {sim.outlet_every_steps} steps one graph where it ends "
+            "before the run's next check, sample, snapshot or checkpoint")
+
+
 def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
     from .device import device_description
 
     grid = sim.fluid.grid
     lines = [f"zfwarp {__version__}: scene '{scene.name}' ({scene.source}), {grid.shape} cells, "
              f"h = {grid.h_cm * 1e4:g} um, dt = {sim.dt_s:g} s, {steps} steps, {scene.precision}, "
-             f"{device_description(device)}, " + ("each step one captured graph" if sim.graph else
+             f"{device_description(device)}, " + (_graph_words(sim) if sim.graph else
                                                    f"launched step by step ({sim.graph_obstacle() or '--graph off'})")]
     if sim.integrator is not None:
         lines.append(f"structure: {sim.structure.n_points} points, {sim.structure.link_ends.shape[0]} links, "
@@ -262,7 +269,8 @@ def main(argv=None) -> int:
         "scene": scene.name, "scene_hash": scene.hash, "scene_file": str(scene.source), "zfwarp": __version__,
         "device": device_description(device), "precision": scene.precision, "cells": list(sim.fluid.grid.shape),
         "h_cm": sim.fluid.grid.h_cm, "dt_s": sim.dt_s, "steps": steps, "time_s": sim.time_s, "wall_time_s": wall,
-        "ms_per_step": 1e3 * wall / steps, "graph": sim.graph, "cg_iterations_mean": float(np.mean(iterations)),
+        "ms_per_step": 1e3 * wall / steps, "graph": sim.graph, "steps_in_block_graphs": sim.block_graph_steps,
+        "cg_iterations_mean": float(np.mean(iterations)),
         "cg_iterations_max": int(np.max(iterations)), "q_outlet_ul_s": sim.last.q_outlet_ml_s / ML_PER_UL,
     }
     if checkpointer.resumed_from:

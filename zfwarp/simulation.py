@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .device import HostValues
 from .errors import ConfigError
 from .fluid.boundary import lumen_mask
-from .device import HostValues
 from .fluid.solver import FluidSolver
 from .kernels import arrays, mac
 from .units import mmhg_to_dyn_cm2
@@ -153,6 +153,7 @@ class Simulation:
         self.graph = not obstacle if graph is None else graph
         self._captured_step = None
         self._captured_block = None
+        self.block_graph_steps = 0  # steps run as blocks of one graph (``advance``), since this object was made
         # the lumen pressures of every step of a block, copied row by row inside the block's graph
         self._block_pressures = wp.zeros((self.outlet_every_steps, 2), dtype=self.fluid.real, device=device)
         self._block_pressure_values = HostValues(self._block_pressures.flatten())
@@ -240,6 +241,7 @@ class Simulation:
                     self._enqueue_step(dt)
             self._captured_block = capture.graph
         wp.capture_launch(self._captured_block)
+        self.block_graph_steps += k
         return [self._account(p, p_ao) for p in p_v]
 
     def _account(self, p_v: float, p_ao: float) -> StepRecord:
