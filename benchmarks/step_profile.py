@@ -13,8 +13,10 @@ Numbers a step, after 20 steps from rest:
   ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K;
 - ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
   activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps.
-The gap between step_ms and graph_ms is the host's part: its read-backs of the fluxes and the
-solve log, the outlet update, the launch.
+Each comes with the mean CG iterations of its solves (``*_cg_iterations_mean``): the four run
+different steps, whose solves may take different numbers of iterations, so compare their times
+where these agree. The gap between step_ms and graph_ms is then the host's part: its read-backs
+of the fluxes and the solve log, the outlet update, the launch.
 """
 
 from __future__ import annotations
@@ -75,23 +77,38 @@ def main(argv=None) -> int:
            "outlet_every_steps": scene.outlet.update_every_steps if scene.outlet is not None else 1}
 
     sim = Simulation(scene, args.device, model)
+    poisson = sim.fluid.poisson
+    # room in the solve log for the replays below (before any graph is captured: they write to it)
+    poisson.set_log_capacity(max(args.steps, sim.outlet_every_steps))
+
+    def iterations_since(count: int) -> float:
+        """The mean CG iterations of the solves after the first ``count`` (each path's states differ,
+        and so may its solves: compare times only where these agree)."""
+        poisson.finish()
+        return float(np.mean(poisson.iterations[count:] or [0]))
+
     for _ in range(20):
         sim.step()
     out["graph"] = sim.graph
+    before = len(poisson.iterations)
     out["step_ms"] = wall_ms(sim.step, args.steps, args.device)
+    out["step_cg_iterations_mean"] = iterations_since(before)
     if sim.graph:
+        before = len(poisson.iterations)
         out["graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_step), args.steps, args.device)
-        sim.fluid.poisson.discard_unread()  # the replays' solves, which no step accounted for
+        out["graph_cg_iterations_mean"] = iterations_since(before)
         block = sim.outlet_every_steps
         if block > 1:
             while sim._block_steps:  # to a block's start
                 sim.step()
             blocks = max(1, args.steps // block)
+            before = len(poisson.iterations)
             out["block_step_ms"] = wall_ms(lambda: sim.advance(block), blocks, args.device) / block
+            out["block_step_cg_iterations_mean"] = iterations_since(before)
+            before = len(poisson.iterations)
             out["block_graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_block), blocks,
                                             args.device) / block
-            sim.fluid.poisson.discard_unread()
-    out["cg_iterations_mean"] = float(np.mean(sim.fluid.poisson.iterations[-args.steps:] or [0]))
+            out["block_graph_cg_iterations_mean"] = iterations_since(before)
     if wp.get_device(args.device).is_cuda:
         rows = kernel_table(scene, model, args.device, max(1, args.steps // 10))
         out["kernels"] = rows
