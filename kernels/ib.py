@@ -347,6 +347,83 @@ def spread_gather(
         window[5] = d(0.0)
 
 
+# Chunked spreading: atomic adds, but one a face of a thread's window instead of one a contribution.
+# The points are sorted by cell as for the gather (z fastest), and one thread takes CHUNK consecutive
+# sorted points, one component and one x face of their 6-face x window. It sums their contributions
+# in registers over a window of 6 y faces by WINDOW_Z z faces anchored at a cell: that cell's column,
+# cells anchor .. anchor + WINDOW_Z - 6 along z (a point in cell c reaches faces c - 2 .. c + 3). A
+# point outside the window adds the window to the grid (one atomic a nonzero face) and anchors a new
+# one. Sorted along z, a chunk of the tube's wall (a column of cells with ~4 points each) fits in one
+# or two windows: ~6x fewer atomics than ``spread`` on the fine valve (counted from its model).
+CHUNK = wp.constant(32)
+WINDOW_Z = wp.constant(12)
+
+
+@wp.func
+def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: wp.vec3i):
+    """f += the window ``acc`` anchored at cell key ``anchor``, the x face ``di`` of its window."""
+    cz = anchor % bins[2] - BIN_PAD
+    cy = (anchor / bins[2]) % bins[1] - BIN_PAD
+    i = anchor / (bins[2] * bins[1]) - BIN_PAD - 2 + di
+    if i < 0 or i >= f.shape[0]:
+        return
+    for dj in range(6):
+        j = cy - 2 + dj
+        if j >= 0 and j < f.shape[1]:
+            for m in range(WINDOW_Z):
+                k = cz - 2 + m
+                if acc[dj, m] != f.dtype(0.0) and k >= 0 and k < f.shape[2]:
+                    wp.atomic_add(f, i, j, k, acc[dj, m])
+
+
+@wp.kernel
+def spread_chunked(
+    weights: wp.array3d(dtype=Any),
+    keys: wp.array(dtype=wp.int32),
+    count: int,
+    bins: wp.vec3i,
+    f_u: wp.array3d(dtype=Any),
+    f_v: wp.array3d(dtype=Any),
+    f_w: wp.array3d(dtype=Any),
+):
+    """f += sum_l F_l delta_h(x - X_l) with the weights of ``gather_weights`` (those of ``spread``)
+    for the points in cell order (``keys``: their sorted bins); one thread per (chunk of CHUNK
+    points, axis a, x face di of the points' window)."""
+    chunk, a, di = wp.tid()
+    f = f_u
+    if a == 1:
+        f = f_v
+    elif a == 2:
+        f = f_w
+    discard = bins[0] * bins[1] * bins[2]
+    acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
+    wz = wp.vector(length=WINDOW_Z, dtype=f.dtype)
+    anchor = int(-1)
+    for q in range(chunk * CHUNK, wp.min(chunk * CHUNK + CHUNK, count)):
+        key = keys[q]
+        if key == discard:
+            break  # the discard bin sorts last
+        dz = key - anchor
+        if anchor < 0 or key / bins[2] != anchor / bins[2] or dz > WINDOW_Z - 6:
+            if anchor >= 0:
+                add_window(acc, f, anchor, di, bins)
+                acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
+            anchor = key
+            dz = 0
+        wx = f.dtype(weights[a, q, di])
+        if wx != f.dtype(0.0):
+            for m in range(WINDOW_Z):
+                wz[m] = f.dtype(0.0)
+                if m >= dz and m < dz + 6:
+                    wz[m] = f.dtype(weights[a, q, 12 + m - dz])
+            for dj in range(6):
+                wxy = wx * f.dtype(weights[a, q, 6 + dj])
+                for m in range(WINDOW_Z):
+                    acc[dj, m] = acc[dj, m] + wxy * wz[m]
+    if anchor >= 0:
+        add_window(acc, f, anchor, di, bins)
+
+
 @wp.kernel
 def interpolate(
     points: wp.array(dtype=Any),
@@ -451,6 +528,8 @@ def _vector_overloads():
         wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.vec3i, int, int,
                                     wp.vec3i, int, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
                                     wp.array3d(dtype=scalar)])
+        wp.overload(spread_chunked, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), int, wp.vec3i,
+                                     wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

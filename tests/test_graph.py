@@ -133,14 +133,27 @@ def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resum
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.parametrize("spreading", ["chunked", "gather"])
+def test_a_captured_step_with_sorted_spreading_replays_the_launched_step(tmp_path, spreading):
+    """The spreadings that sort the points each step (Warp's radix sort and scan, captured too)."""
+    text = SCENE.replace('delta = "IB_4"', f'delta = "IB_4"\nspreading = "{spreading}"')
+    (captured, launched), _, _ = _pair(tmp_path, text)
+    assert captured.graph and not launched.graph
+    assert [captured.step() for _ in range(12)] == [launched.step() for _ in range(12)]
+    for x, y in zip(_state(captured), _state(launched)):
+        np.testing.assert_array_equal(x, y)
+
+
 def test_a_graph_is_refused_with_the_reason_where_the_step_must_synchronise(tmp_path):
-    text = SCENE.replace('delta = "IB_4"', 'delta = "IB_4"\nspreading = "gather"')
-    path = tmp_path / "gather.toml"
+    """A closed box (no lumen): the pressure's mean is removed on the host every solve."""
+    text = SCENE.replace('[boundary.inlet]\nshape = "disc"', '[boundary.inlet]\nshape = "none"').replace(
+        '[boundary.outlet]\nshape = "disc"', '[boundary.outlet]\nshape = "none"')
+    path = tmp_path / "closed.toml"
     path.write_text(text)
     scene = load_scene(path)
     model, _ = load_structure(scene)
     assert not Simulation(scene, "cpu", model).graph  # auto: launched
-    with pytest.raises(ConfigError, match="spreading = 'atomic'"):
+    with pytest.raises(ConfigError, match="closed box"):
         Simulation(scene, "cpu", model, graph=True)
 
 

@@ -131,7 +131,7 @@ spreading = "atomic"
 
 
 def _ring_simulation(tmp_path, precision="float64", bound=500.0):
-    """A stretched ring of 60 linked points (the one of test_ib_gather) that pulls the fluid."""
+    """A stretched ring of 60 linked points (the one of test_ib_sorted_spreading) that pulls the fluid."""
     from zfwarp.ib import LAW_LINEAR, LagrangianBody
     from zfwarp.scene import load_scene
     from zfwarp.simulation import Simulation

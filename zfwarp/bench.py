@@ -7,7 +7,7 @@ Times, after warm-up: a device-to-device copy (the measured bandwidth every othe
 with), one CG iteration, one full pressure solve, and one fluid step, on the paper's fine grid
 (104 x 104 x 256) on CUDA and a 32 x 32 x 64 grid on the CPU by default. For each: milliseconds,
 the bytes it must move at the least, the effective bandwidth (bytes / time) and its fraction of the
-copy bandwidth. Then the immersed-boundary rows: forces, spreading (atomic and gather) and
+copy bandwidth. Then the immersed-boundary rows: forces, spreading (atomic, chunked, gather) and
 interpolation for --points on a tube lattice; ``--only ib`` times the copy and those alone.
 
 The pressure rows are timed for both preconditioners of the CG, Jacobi and multigrid (``_mg``).
@@ -284,12 +284,17 @@ def _ib_fields(cells, precision: str, device: str):
     return grid, faces(), faces()
 
 
+SORTED_SPREADING = {"chunked": "a chunk of sorted points summed in registers, one atomic a face",
+                    "gather": "by gathering per face"}
+
+
 def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, repeat, counts):
-    """Link and target forces, spreading (atomic and gather) and interpolation (IB_5) on the fluid
-    grid, for the paper's count of points (about 600k: valve and tube) and 100k; sorted by cell or
-    shuffled. The gather rows include the binning, the sort and the offsets, rebuilt every call as
-    they are every step; a ``_prep`` row times those alone, and each gather row's note gives its
-    largest difference from the atomic spread, relative to the largest force density."""
+    """Link and target forces, spreading (atomic, chunked and gather) and interpolation (IB_5) on the
+    fluid grid, for the paper's count of points (about 600k: valve and tube) and 100k; sorted by cell
+    or shuffled. The chunked and gather rows include the binning and the sort (and the gather's
+    offsets), rebuilt every call as they are every step; a ``_prep`` row times those alone, and each
+    row's note gives its largest difference from the atomic spread, relative to the largest force
+    density."""
     import warp as wp
 
     from .ib import LAW_EXPONENTIAL, IBCoupling, IBStructure, LagrangianBody
@@ -299,7 +304,9 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
     radius = 0.3 * min(grid.extent_cm[:2])
     z_range = (grid.origin_cm[2] + 3 * grid.h_cm, grid.origin_cm[2] + grid.extent_cm[2] - 3 * grid.h_cm)
     coupling = IBCoupling(grid, "IB_5", device)
+    chunked = IBCoupling(grid, "IB_5", device, spreading="chunked")
     gather = IBCoupling(grid, "IB_5", device, spreading="gather")
+    sorted_spreadings = (chunked, gather)
     rng = np.random.default_rng(0)
     for count in counts:
         points, links = tube_lattice(count, radius, z_range, 0.5 * grid.h_cm)
@@ -328,26 +335,29 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: coupling.spread(x, f, force), repeat)
             record(f"spread_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
                    f"IB_5, {n} points x 3 components x 125 atomic adds")
-            ms = timer(lambda: gather.spread(x, f, force), repeat)
-            difference = _gather_difference(coupling, gather, x, f, force)
-            record(f"spread_gather_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + 2 * field_bytes,
-                   f"IB_5 by gathering, with the bins, sort and offsets; differs from atomic by {difference:.1e}")
-            ms = timer(lambda: gather.prepare_gather(x, f, force), repeat)
-            record(f"spread_gather_{count // 1000}k_{order}_prep", ms, None,
-                   "the gather's bins, radix sort, offsets and weights alone")
+            for other in sorted_spreadings:
+                name = f"spread_{other.spreading}_{count // 1000}k_{order}"
+                ms = timer(lambda: other.spread(x, f, force), repeat)
+                difference = _sorted_difference(coupling, other, x, f, force)
+                record(name, ms, n * 2 * vec_bytes + 2 * field_bytes,
+                       f"IB_5, {SORTED_SPREADING[other.spreading]}, with the sort each call; differs from atomic "
+                       f"by {difference:.1e}")
+                ms = timer(lambda: other.prepare_sorted(x, f, force), repeat)
+                record(f"{name}_prep", ms, None, f"{other.spreading}: the bins, radix sort, weights "
+                       + ("and offsets " if other.spreading == "gather" else "") + "alone")
             if count == counts[-1] and order == "shuffled":  # the run length along z and the order, for tuning
-                default = (gather.gathering.faces_per_thread, bool(gather.gathering.y_first))
+                default = (gather.sorted_spreading.faces_per_thread, bool(gather.sorted_spreading.y_first))
                 for faces in sorted({4, 8, 16, 32, 64, grid.shape[2] + 1}):
                     for y_first in (False, True):
                         if (faces, y_first) == default:
                             continue
-                        gather.gathering.set_faces_per_thread(faces, y_first)
+                        gather.sorted_spreading.set_faces_per_thread(faces, y_first)
                         ms = timer(lambda: gather.spread(x, f, force), repeat)
                         record(f"spread_gather_{count // 1000}k_{order}_run{faces}{'y' if y_first else ''}", ms,
                                n * 2 * vec_bytes + 2 * field_bytes,
                                f"as spread_gather_{count // 1000}k_{order}, {faces} faces a thread"
                                + (", the threads of a run along y next to each other" if y_first else ""))
-                gather.gathering.set_faces_per_thread(*default)
+                gather.sorted_spreading.set_faces_per_thread(*default)
             u = structure.new_points()
             ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
@@ -359,10 +369,10 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
         record("sort_600k", ms, 600_000 * 16, "radix sort of (cell, point) pairs: the cost of sorting each step")
 
 
-def _gather_difference(atomic, gather, x, forces, field) -> float:
-    """Largest |gather - atomic| spread of the same points, relative to the largest |atomic|."""
+def _sorted_difference(atomic, other, x, forces, field) -> float:
+    """Largest |other - atomic| spread of the same points, relative to the largest |atomic|."""
     results = []
-    for coupling in (atomic, gather):
+    for coupling in (atomic, other):
         for q in field:
             q.zero_()
         coupling.spread(x, forces, field)

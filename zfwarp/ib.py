@@ -33,9 +33,10 @@ class IBConfig:
                                     "builds the structure from the [valve] and [tube] blocks")
     delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
-    spreading: str = option("atomic", doc="how forces are spread: atomic adds per point, or gathering per face "
-                            "from the points sorted into cells (no atomics; the same weights)",
-                            choices=("atomic", "gather"))
+    spreading: str = option("atomic", doc="how forces are spread, all with the same weights: atomic adds per "
+                            "point; chunked (the points sorted into cells, a chunk's contributions summed in "
+                            "registers, then one atomic add a face); or gathering per face from the sorted "
+                            "points (no atomics)", choices=("atomic", "chunked", "gather"))
 
 
 def load_body(path: str | Path) -> LagrangianBody:
@@ -140,11 +141,12 @@ class IBStructure:
 class IBCoupling:
     """Spreading and interpolation between points and the MAC faces of ``grid``.
 
-    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5) or
-    ``gather`` (the points sorted into cells each call, then one thread per run of faces of a column
-    sums the points that reach them: no float atomics, the same weights, float64 sums)."""
+    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5),
+    ``chunked`` (the points sorted into cells each call, a chunk's contributions summed in registers:
+    one atomic a face of the chunk's window) or ``gather`` (the sorted points, then one thread per
+    run of faces of a column sums the points that reach them: no float atomics, float64 sums)."""
 
-    SPREADING = ("atomic", "gather")
+    SPREADING = ("atomic", "chunked", "gather")
 
     def __init__(self, grid: Grid, kernel: str, device: str, spreading: str = "atomic"):
         if kernel not in ibk.KERNEL_NAMES:
@@ -159,19 +161,22 @@ class IBCoupling:
         self.origin = wp.vec3d(*grid.origin_cm)
         self.inv_h = wp.float64(1.0 / grid.h_cm)
         self.launches = RecordedLaunches(device)
-        self.gathering = GatherSpreading(grid, self.kernel, device, self.launches) if spreading == "gather" else None
+        kinds = {"chunked": ChunkedSpreading, "gather": GatherSpreading}
+        self.sorted_spreading = (kinds[spreading](grid, self.kernel, device, self.launches)
+                                 if spreading in kinds else None)
 
     def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
         """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
-        if self.gathering is not None:
-            self.gathering.spread(positions, forces, force_density)
+        if self.sorted_spreading is not None:
+            self.sorted_spreading.spread(positions, forces, force_density)
             return
         self.launches.launch(ibk.spread, (positions.shape[0], 3),
                              [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
 
-    def prepare_gather(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        """The gather's work before its sums (bins, sort, offsets, weights): for timing it alone."""
-        self.gathering.prepare(positions, forces, force_density[0].dtype)
+    def prepare_sorted(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        """A sorted spreading's work before its sums (the sort, the weights, the gather's offsets): for
+        timing it alone."""
+        self.sorted_spreading.prepare(positions, forces, force_density[0].dtype)
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
@@ -179,20 +184,15 @@ class IBCoupling:
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
 
-class GatherSpreading:
-    """Spreading by gathering. Each call: bin the points into the cells that hold them (a padding of
-    ibk.BIN_PAD cells around the grid, so every cell whose points reach a face has a bin), a radix
-    sort of (bin, point), an exclusive scan of the bins' counts into offsets, the points' weights in
-    bin order, and the gather. The bin arrays take 8 bytes a cell (of the grid padded by BIN_PAD), the
-    point arrays 16 bytes and 54 words a point, made on the first call with a new count."""
+class CellSortedPoints:
+    """The points sorted by cell each call, for the spreadings that need it: each point binned into the
+    cell that holds it (a padding of ibk.BIN_PAD cells around the grid, so every cell whose points
+    reach a face has a bin; z fastest) with the bins' counts, a radix sort of (bin, point), and the
+    points' weights in that order (``gather_weights``: the windows of faces c - 2 .. c + 3 of their
+    cell c). The bin arrays take 8 bytes a cell (of the padded grid), the point arrays 16 bytes and 54
+    words a point, made on the first call with a new count."""
 
-    # a thread's run of faces along z: on the GPU, enough threads for the card (104 x 104 x 256: 560k)
-    # while the 5 cells below and above the run that each thread also visits stay a small overhead;
-    # on the CPU, whose threads run one after another, the whole column
-    FACES_PER_THREAD_CUDA = 16
-
-    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches,
-                 faces_per_thread: int | None = None):
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
         self.kernel = kernel
         self.device = device
         self.origin = wp.vec3d(*grid.origin_cm)
@@ -202,9 +202,45 @@ class GatherSpreading:
         n_bins = int(np.prod([n + 2 * ibk.BIN_PAD for n in grid.shape]))
         self.sort_bits = n_bins.bit_length()  # the keys run to n_bins (the discard bin)
         self.counts = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
-        self.offsets = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
-        self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
         self._points = {}
+
+    def _point_arrays(self, n: int, real):
+        key = (n, real)
+        if key not in self._points:
+            self._points[key] = (wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort needs 2n
+                                 wp.zeros(2 * n, dtype=wp.int32, device=self.device),
+                                 wp.zeros((3, n, 18), dtype=real, device=self.device))
+        return self._points[key]
+
+    def sort(self, positions: wp.array, forces: wp.array, real) -> tuple[wp.array, wp.array]:
+        """Bins, counts, sort and the weights in cell order; returns (sorted bins, weights)."""
+        n = positions.shape[0]
+        keys, order, weights = self._point_arrays(n, real)
+        self.counts.zero_()
+        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, keys, order,
+                                                 self.counts])
+        wp.utils.radix_sort_pairs(keys, order, n, end_bit=self.sort_bits)
+        self.launches.launch(ibk.gather_weights, (n, 3), [positions, forces, order, self.origin, self.inv_h,
+                                                          self.kernel, weights])
+        return keys, weights
+
+
+class GatherSpreading:
+    """Spreading by gathering. Each call: the points sorted by cell (``CellSortedPoints``), an
+    exclusive scan of the cells' counts into offsets, and the gather."""
+
+    # a thread's run of faces along z: on the GPU, enough threads for the card (104 x 104 x 256: 560k)
+    # while the 5 cells below and above the run that each thread also visits stay a small overhead;
+    # on the CPU, whose threads run one after another, the whole column
+    FACES_PER_THREAD_CUDA = 16
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches,
+                 faces_per_thread: int | None = None):
+        self.kernel = kernel
+        self.launches = launches
+        self.points = CellSortedPoints(grid, kernel, device, launches)
+        self.offsets = wp.zeros_like(self.points.counts)
+        self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
         if faces_per_thread is None:
             faces_per_thread = self.FACES_PER_THREAD_CUDA if wp.get_device(device).is_cuda else self._faces[2]
         self.set_faces_per_thread(faces_per_thread)
@@ -217,14 +253,6 @@ class GatherSpreading:
         self.threads = wp.vec3i(self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
         self.launch_dim = (3, self._faces[0] * self._faces[1] * int(self.threads[2]))
 
-    def _point_arrays(self, n: int, real):
-        key = (n, real)
-        if key not in self._points:
-            self._points[key] = (wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort needs 2n
-                                 wp.zeros(2 * n, dtype=wp.int32, device=self.device),
-                                 wp.zeros((3, n, 18), dtype=real, device=self.device))
-        return self._points[key]
-
     def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
         if positions.shape[0] == 0:
             return
@@ -232,22 +260,37 @@ class GatherSpreading:
         # the run length and order are set by name at every launch: two run lengths can share a launch
         # size (and so a recorded launch)
         self.launches.launch(ibk.spread_gather, self.launch_dim,
-                             [weights, self.offsets, self.bins, self.kernel, self.faces_per_thread, self.threads,
-                              self.y_first, *force_density],
+                             [weights, self.offsets, self.points.bins, self.kernel, self.faces_per_thread,
+                              self.threads, self.y_first, *force_density],
                              faces_per_thread=self.faces_per_thread, threads=self.threads, y_first=self.y_first)
 
     def prepare(self, positions: wp.array, forces: wp.array, real) -> wp.array:
-        """Bins, sort, offsets and the points' weights in bin order (returned)."""
-        n = positions.shape[0]
-        keys, order, weights = self._point_arrays(n, real)
-        self.counts.zero_()
-        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, keys, order,
-                                                 self.counts])
-        wp.utils.radix_sort_pairs(keys, order, n, end_bit=self.sort_bits)
-        wp.utils.array_scan(self.counts, self.offsets, inclusive=False)
-        self.launches.launch(ibk.gather_weights, (n, 3), [positions, forces, order, self.origin, self.inv_h,
-                                                          self.kernel, weights])
+        """The sort, the offsets and the points' weights in cell order (returned)."""
+        _, weights = self.points.sort(positions, forces, real)
+        wp.utils.array_scan(self.points.counts, self.offsets, inclusive=False)
         return weights
+
+
+class ChunkedSpreading:
+    """Atomic spreading with the contributions summed in registers first: each call sorts the points
+    by cell (``CellSortedPoints``), then one thread per (chunk of ibk.CHUNK sorted points, component,
+    x face of their window) adds one atomic a nonzero face of its window (``spread_chunked``)."""
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
+        self.launches = launches
+        self.points = CellSortedPoints(grid, kernel, device, launches)
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
+        n = positions.shape[0]
+        if n == 0:
+            return
+        keys, weights = self.prepare(positions, forces, force_density[0].dtype)
+        self.launches.launch(ibk.spread_chunked, (-(-n // ibk.CHUNK), 3, 6),
+                             [weights, keys, n, self.points.bins, *force_density])
+
+    def prepare(self, positions: wp.array, forces: wp.array, real) -> tuple[wp.array, wp.array]:
+        """The sort and the points' weights in cell order."""
+        return self.points.sort(positions, forces, real)
 
 
 class IBIntegrator:

@@ -266,8 +266,6 @@ class Simulation:
         """What keeps this scene's step from being captured, or None."""
         if self.fluid.poisson.singular:
             return "a pressure system with a lumen (a closed box removes the mean on the host)"
-        if self.integrator is not None and self.integrator.coupling.spreading != "atomic":
-            return "[ib] spreading = 'atomic' (the gather's sort synchronises with the host)"
         if wp.get_device(self.device).is_cuda and not wp.is_conditional_graph_supported():
             return "CUDA 12.4 or newer for the solve's loop on the device (conditional graph nodes)"
         return None

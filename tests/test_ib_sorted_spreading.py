@@ -1,4 +1,5 @@
-"""Gather spreading against the atomic reference: the same sums of the same weights, in any order."""
+"""The spreadings that sort the points by cell (chunked, gather) against the atomic reference: the
+same sums of the same weights, in other orders."""
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from zfwarp.ib import IBConfig, IBCoupling
 # odd sizes, so that a mix-up of the axes' bin counts or face shapes shows
 GRID = Grid((9, 7, 11), 1.0e-3, (-4.5e-3, -3.5e-3, 0.0))
 KERNELS = ("IB_4", "IB_5", "BSPLINE_3")
+SORTED = ("chunked", "gather")
 
 
 def _points(rng, n):
@@ -26,7 +28,7 @@ def _spread(mode, kernel, precision, points, forces, device, start=None, faces_p
     real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
     coupling = IBCoupling(GRID, kernel, device, spreading=mode)
     if faces_per_thread:
-        coupling.gathering.set_faces_per_thread(*faces_per_thread)
+        coupling.sorted_spreading.set_faces_per_thread(*faces_per_thread)
     field = [wp.array(start[a] if start else np.zeros(GRID.face_shape(a)), dtype=real, device=device)
              for a in range(3)]
     coupling.spread(wp.array(points, dtype=vec, device=device), wp.array(forces, dtype=vec, device=device), field)
@@ -35,19 +37,50 @@ def _spread(mode, kernel, precision, points, forces, device, start=None, faces_p
 
 @pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_gather_spread_equals_the_atomic_spread(device, kernel, precision, rtol):
+@pytest.mark.parametrize("mode", SORTED)
+def test_sorted_spread_equals_the_atomic_spread(device, mode, kernel, precision, rtol):
     rng = np.random.default_rng(21)
     points = _points(rng, 400)
     forces = rng.standard_normal(points.shape)
     # onto a field that already holds a force: both add to it
     start = [rng.standard_normal(GRID.face_shape(a)) * 1e8 for a in range(3)]
     _, atomic = _spread("atomic", kernel, precision, points, forces, device, start)
-    _, gather = _spread("gather", kernel, precision, points, forces, device, start)
+    _, other = _spread(mode, kernel, precision, points, forces, device, start)
     for a in range(3):
         spread_part = atomic[a] - start[a]
         assert np.count_nonzero(spread_part) > 0.1 * spread_part.size  # the points reach most faces
         scale = np.abs(spread_part).max()
-        assert np.abs(gather[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(gather[a] - atomic[a]).max() / scale)
+        assert np.abs(other[a] - atomic[a]).max() <= rtol * scale, (a, np.abs(other[a] - atomic[a]).max() / scale)
+
+
+@pytest.mark.parametrize("precision, rtol", [("float64", 1e-12), ("float32", 1e-6)])
+def test_chunked_spread_of_crowded_columns_equals_the_atomic_spread(device, precision, rtol):
+    """Points crowded into a few columns of cells, as on the tube's wall: a chunk's window holds
+    several points at several z offsets, fills up along z (a new window), and chunks end inside a
+    cell and inside a column; with the discard bin's points at the end of the order."""
+    from zfwarp.kernels import ib as ibk
+
+    rng = np.random.default_rng(4)
+    columns = np.array([[2, 3], [2, 4], [6, 1], [0, 0], [8, 6], [4, 4]])
+    per_column = ibk.CHUNK - 7
+    cells = np.concatenate([np.column_stack([np.repeat(c[None], per_column, 0),
+                                             rng.integers(-2, GRID.shape[2] + 2, per_column)]) for c in columns])
+    inside = np.array(GRID.origin_cm) + (cells + rng.random(cells.shape)) * GRID.h_cm
+    far = np.array(GRID.origin_cm) + np.array([[-6.0, 1.5, 2.5], [1.5, 40.0, 2.5]]) * GRID.h_cm  # discarded
+    points = np.concatenate([inside, far])
+    forces = rng.standard_normal(points.shape)
+    _, atomic = _spread("atomic", "IB_5", precision, points, forces, device)
+    _, chunked = _spread("chunked", "IB_5", precision, points, forces, device)
+    # the scene exercises what it should: in the sorted order (cells, z fastest), chunks that hold
+    # a column's points over more z cells than a window, and cells of several points
+    key = np.sort((cells[:, 0] * 100 + cells[:, 1]) * 100 + cells[:, 2])
+    chunks = [key[q:q + ibk.CHUNK] for q in range(0, len(key), ibk.CHUNK)]
+    spans = [max(np.ptp(c[c // 100 == column]) for column in np.unique(c // 100)) for c in chunks]
+    assert sum(span > ibk.WINDOW_Z - 6 for span in spans) >= 2
+    assert np.count_nonzero(np.diff(key) == 0) > len(key) // 4
+    for a in range(3):
+        scale = np.abs(atomic[a]).max()
+        assert np.abs(chunked[a] - atomic[a]).max() <= rtol * scale
 
 
 @pytest.mark.parametrize("faces_per_thread, y_first", [(1, False), (3, False), (16, False), (3, True)])
@@ -64,11 +97,12 @@ def test_gather_spread_in_runs_of_faces_equals_the_atomic_spread(device, faces_p
         assert np.abs(gather[a] - atomic[a]).max() <= 1e-12 * np.abs(atomic[a]).max()
 
 
-def test_gather_resorts_moved_points_each_call(device):
+@pytest.mark.parametrize("mode", SORTED)
+def test_sorted_spreading_resorts_moved_points_each_call(device, mode):
     """The bins and stencils are rebuilt from the positions of each call (they move every step)."""
     rng = np.random.default_rng(5)
     real, vec = wp.float64, wp.vec3d
-    coupling = IBCoupling(GRID, "IB_5", device, spreading="gather")
+    coupling = IBCoupling(GRID, "IB_5", device, spreading=mode)
     x = wp.zeros(300, dtype=vec, device=device)
     forces = wp.array(rng.standard_normal((300, 3)), dtype=vec, device=device)
     field = [wp.zeros(GRID.face_shape(a), dtype=real, device=device) for a in range(3)]
@@ -84,12 +118,13 @@ def test_gather_resorts_moved_points_each_call(device):
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_gather_spread_is_the_adjoint_of_interpolation(device, kernel):
-    """<S F, u> h^3 = <F, J u>, with S by gathering and J the interpolation kernel."""
+@pytest.mark.parametrize("mode", SORTED)
+def test_sorted_spread_is_the_adjoint_of_interpolation(device, mode, kernel):
+    """<S F, u> h^3 = <F, J u>, with S sorted (chunked or by gathering) and J the interpolation kernel."""
     rng = np.random.default_rng(3)
     points = _points(rng, 200)
     forces = rng.standard_normal(points.shape)
-    coupling, f = _spread("gather", kernel, "float64", points, forces, device)
+    coupling, f = _spread(mode, kernel, "float64", points, forces, device)
     u_np = [rng.standard_normal(GRID.face_shape(a)) for a in range(3)]
     U = wp.zeros(len(points), dtype=wp.vec3d, device=device)
     coupling.interpolate(wp.array(points, dtype=wp.vec3d, device=device),
@@ -101,6 +136,7 @@ def test_gather_spread_is_the_adjoint_of_interpolation(device, kernel):
 
 def test_spreading_option():
     assert parse_section(IBConfig, {"spreading": "gather"}, "<test>").spreading == "gather"
+    assert parse_section(IBConfig, {"spreading": "chunked"}, "<test>").spreading == "chunked"
     assert parse_section(IBConfig, {}, "<test>").spreading == "atomic"
     with pytest.raises(ConfigError, match="spreading"):
         parse_section(IBConfig, {"spreading": "scatter"}, "<test>")
@@ -108,7 +144,7 @@ def test_spreading_option():
         IBCoupling(GRID, "IB_5", "cpu", spreading="scatter")
 
 
-def test_a_coupled_run_with_gather_spreading_follows_the_atomic_one(tmp_path):
+def test_a_coupled_run_with_sorted_spreading_follows_the_atomic_one(tmp_path):
     """The scene option reaches the coupling: a stretched ring of linked points pulls the fluid for a
     few steps; positions and velocities agree to rounding (float64)."""
     from zfwarp.ib import LAW_LINEAR, LagrangianBody
@@ -123,7 +159,7 @@ def test_a_coupled_run_with_gather_spreading_follows_the_atomic_one(tmp_path):
     body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
                           np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
     results = {}
-    for mode in ("atomic", "gather"):
+    for mode in ("atomic", *SORTED):
         path = tmp_path / f"{mode}.toml"
         path.write_text(f"""
 name = "ring_{mode}"
@@ -148,6 +184,7 @@ spreading = "{mode}"
         results[mode] = (simulation.positions_numpy(), simulation.point_velocities_numpy())
     moved = np.abs(results["atomic"][0] - points).max()
     assert moved > 0
-    assert np.abs(results["gather"][0] - results["atomic"][0]).max() <= 1e-9 * moved
     speed = np.abs(results["atomic"][1]).max()
-    assert np.abs(results["gather"][1] - results["atomic"][1]).max() <= 1e-9 * speed
+    for mode in SORTED:
+        assert np.abs(results[mode][0] - results["atomic"][0]).max() <= 1e-9 * moved
+        assert np.abs(results[mode][1] - results["atomic"][1]).max() <= 1e-9 * speed
