@@ -186,8 +186,66 @@ def reads_no_ghost(a: int, i: int, j: int, k: int, n: wp.vec3i):
     return lo and i <= n[0] - 2 + unit(a, 0) and j <= n[1] - 2 + unit(a, 1) and k <= n[2] - 2 + unit(a, 2)
 
 
+@wp.func
+def momentum_update(
+    q: wp.array3d(dtype=Any), i: int, j: int, k: int, lap: Any, adv: Any,
+    force: wp.array3d(dtype=Any), damping: wp.array3d(dtype=Any), use_damping: int, adv_prev: wp.array3d(dtype=Any),
+    adv_new_weight: Any, adv_old_weight: Any, dt: Any, inv_h: Any, nu: Any, inv_rho: Any,
+):
+    """q* at an open face from its (h^2 lap q, 2 h (u . grad) q); ``adv_prev`` takes this step's term."""
+    adv = adv * type(dt)(0.5) * inv_h
+    old = adv_prev[i, j, k]
+    adv_prev[i, j, k] = adv
+    rhs = -(adv_new_weight * adv + adv_old_weight * old) + nu * lap * inv_h * inv_h + force[i, j, k] * inv_rho
+    value = q[i, j, k] + dt * rhs
+    if use_damping != 0:
+        value = value / (type(dt)(1.0) + dt * damping[i, j, k] * inv_rho)
+    return value
+
+
+# The momentum predictor is two kernels: the interior faces, whose stencil reads no ghost value (all
+# but a layer at the box's walls and the faces near the solid), one thread a face of the whole array;
+# and the other faces, one thread an entry of their list (``ghost_faces`` in zfwarp/fluid/solver.py).
+# One kernel with both paths needed 145 registers a thread (float32, sm_90; the ghost path's), which
+# let the GPU keep one block of 256 threads an SM resident.
 @wp.kernel
 def momentum_predict(
+    q: wp.array3d(dtype=Any),
+    qb: wp.array3d(dtype=Any),
+    qc: wp.array3d(dtype=Any),
+    a: int,
+    b: int,
+    c: int,
+    n: wp.vec3i,
+    flags: wp.array3d(dtype=wp.uint8),
+    force: wp.array3d(dtype=Any),
+    damping: wp.array3d(dtype=Any),
+    use_damping: int,
+    adv_prev: wp.array3d(dtype=Any),
+    adv_new_weight: Any,
+    adv_old_weight: Any,
+    dt: Any,
+    inv_h: Any,
+    nu: Any,
+    inv_rho: Any,
+    q_star: wp.array3d(dtype=Any),
+):
+    """q* = q + dt (-AB2 advection + nu lap q + f / rho), damped implicitly, at the interior a-faces;
+    one thread per a-face (the others return: ``momentum_predict_ghost`` has them).
+
+    ``adv_prev`` holds the advective term of the previous step on entry and this step's on exit.
+    """
+    i, j, k = wp.tid()
+    if not reads_no_ghost(a, i, j, k, n) or near_solid(a, wp.vec3i(i, j, k), n, flags):
+        return
+    lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k)
+    q_star[i, j, k] = momentum_update(q, i, j, k, lap, adv, force, damping, use_damping, adv_prev, adv_new_weight,
+                                      adv_old_weight, dt, inv_h, nu, inv_rho)
+
+
+@wp.kernel
+def momentum_predict_ghost(
+    faces: wp.array(dtype=wp.vec3i),
     q: wp.array3d(dtype=Any),
     qb: wp.array3d(dtype=Any),
     qc: wp.array3d(dtype=Any),
@@ -210,30 +268,16 @@ def momentum_predict(
     inv_rho: Any,
     q_star: wp.array3d(dtype=Any),
 ):
-    """q* = q + dt (-AB2 advection + nu lap q + f / rho), damped implicitly; one thread per a-face.
-
-    ``adv_prev`` holds the advective term of the previous step on entry and this step's on exit.
-    """
-    i, j, k = wp.tid()
-    idx = wp.vec3i(i, j, k)
-    zero = type(dt)(0.0)
+    """``momentum_predict`` at the a-faces whose stencil reads a ghost value or the solid (``faces``),
+    0 at those that are not unknowns (walls, solid); one thread per listed face."""
+    idx = faces[wp.tid()]
+    i, j, k = idx[0], idx[1], idx[2]
     if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
-        q_star[i, j, k] = zero
+        q_star[i, j, k] = type(dt)(0.0)
         return
-    lap = zero
-    adv = zero
-    if reads_no_ghost(a, i, j, k, n) and not near_solid(a, idx, n, flags):
-        lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k)
-    else:
-        lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n, flags)
-    adv = adv * type(dt)(0.5) * inv_h
-    old = adv_prev[i, j, k]
-    adv_prev[i, j, k] = adv
-    rhs = -(adv_new_weight * adv + adv_old_weight * old) + nu * lap * inv_h * inv_h + force[i, j, k] * inv_rho
-    value = q[i, j, k] + dt * rhs
-    if use_damping != 0:
-        value = value / (type(dt)(1.0) + dt * damping[i, j, k] * inv_rho)
-    q_star[i, j, k] = value
+    lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n, flags)
+    q_star[i, j, k] = momentum_update(q, i, j, k, lap, adv, force, damping, use_damping, adv_prev, adv_new_weight,
+                                      adv_old_weight, dt, inv_h, nu, inv_rho)
 
 
 @wp.func
@@ -350,4 +394,4 @@ def z_plane_fluxes(w: wp.array3d(dtype=Any), planes: wp.vec3i, masks: wp.array3d
         out[n] += plane_total[0]
 
 
-declare_real_overloads(momentum_predict, pressure_rhs, project, divergence, z_plane_fluxes)
+declare_real_overloads(momentum_predict, momentum_predict_ghost, pressure_rhs, project, divergence, z_plane_fluxes)

@@ -97,6 +97,34 @@ def test_solid_cells_make_the_same_duct_as_the_box_walls(device):
     np.testing.assert_allclose(cut.pressure_numpy()[2:8, 3:7], box.pressure_numpy(), rtol=1e-9)
 
 
+def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_solid():
+    """``ghost_faces`` (numpy, for the ghost-aware momentum kernel) against the stencil's own reach,
+    face by face: the 7 values of the component and the 4 + 4 transverse ones it reads all in the
+    stored arrays, and no cell on either side within one of a solid cell."""
+    from scipy.ndimage import binary_dilation
+
+    from zfwarp.fluid.boundary import cell_flags
+    from zfwarp.fluid.solver import ghost_faces
+
+    n = np.array((6, 5, 7))
+    fluid = np.ones(tuple(n), bool)
+    fluid[3, 1:3, 2:6] = False
+    near = binary_dilation(~fluid, structure=np.ones((3, 3, 3), bool))
+    unit = np.eye(3, dtype=int)
+    for a in range(3):
+        expected = set()
+        for face in np.ndindex(*(n + unit[a])):
+            face = np.array(face)
+            reads = [(a, face + s * unit[d]) for d in range(3) for s in (-1, 1)]
+            reads += [(b, face + t) for b in range(3) if b != a for t in (0 * unit[a], -unit[a], unit[b],
+                                                                          unit[b] - unit[a])]
+            stored = all(np.all(r >= 0) and np.all(r < n + unit[b]) for b, r in reads)
+            cells = [c for c in (face, face - unit[a]) if np.all(c >= 0) and np.all(c < n)]
+            if not stored or any(near[tuple(c)] for c in cells):
+                expected.add(tuple(face))
+        assert {tuple(f) for f in ghost_faces(cell_flags(fluid), a)} == expected, a
+
+
 @pytest.mark.parametrize("block", [1, 64])
 def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block):
     """kernels/mac.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a

@@ -20,11 +20,26 @@ from ..device import HostValues, real_types
 from ..errors import ConfigError
 from ..grid import Grid
 from ..kernels import mac
-from ..kernels.mac import FLUID
+from ..kernels.mac import FLUID, NEAR_SOLID
 from .boundary import FluidBoundary
 from .poisson import PressureSolver
 
 AXES = ((0, 1, 2), (1, 0, 2), (2, 0, 1))  # (component, the other two)
+
+
+def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
+    """The a-faces (i, j, k) whose momentum stencil reads a ghost value (the layer at each wall of
+    the box) or the solid (a cell within one of a solid cell on either side): those that
+    ``mac.momentum_predict`` leaves to ``mac.momentum_predict_ghost``. Its tests, in numpy."""
+    n = np.array(flags.shape)
+    e = np.eye(3, dtype=int)[axis]
+    near_cell = (flags & NEAR_SOLID) != 0
+    near = np.zeros(tuple(n + e), dtype=bool)
+    near[tuple(slice(0, m) for m in n)] |= near_cell  # the cell above the face along a
+    near[tuple(slice(d, m + d) for m, d in zip(n, e))] |= near_cell  # the cell below it
+    interior = np.zeros_like(near)
+    interior[tuple(slice(1, m - 1 + d) for m, d in zip(n, e))] = True
+    return np.argwhere(near | ~interior).astype(np.int32)
 
 
 @dataclass
@@ -111,13 +126,19 @@ class FluidSolver:
         q = state.velocity
         use_damping = 0 if self.boundary.damping is None else 1
         placeholder = r(0.0)
-        self._momentum = [
-            wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi, self.flags,
-                              state.force[a], self._damping[a], use_damping, self._adv_prev[a],
-                              placeholder, placeholder, placeholder, r(1.0 / h), r(self.nu), r(1.0 / self.rho),
-                              self._q_star[a]])
-            for a, b, c in AXES]
+        flags = self.flags.numpy()
+        self._ghost_faces = [wp.array(ghost_faces(flags, a), dtype=wp.vec3i, device=self.device) for a in range(3)]
+        self._momentum = []
+        for a, b, c in AXES:
+            terms = [state.force[a], self._damping[a], use_damping, self._adv_prev[a], placeholder, placeholder,
+                     placeholder, r(1.0 / h), r(self.nu), r(1.0 / self.rho), self._q_star[a]]
+            self._momentum.append(wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device,
+                                            record_cmd=True, inputs=[q[a], q[b], q[c], a, b, c, self.n, self.flags,
+                                                                     *terms]))
+            self._momentum.append(wp.launch(mac.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
+                                            device=self.device, record_cmd=True,
+                                            inputs=[self._ghost_faces[a], q[a], q[b], q[c], a, b, c, self.n,
+                                                    self.lumen_lo, self.lumen_hi, self.flags, *terms]))
         self._rhs = wp.launch(mac.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
                               inputs=[*self._q_star, self.n, self.lumen_lo, self.lumen_hi, placeholder,
                                       self.lumen_pressure, self.poisson.rhs])
