@@ -240,30 +240,74 @@ def in_window(w: weights5, first: int):
 
 
 @wp.kernel
-def gather_weights(
+def sorted_weights(
     points: wp.array(dtype=Any),
-    forces: wp.array(dtype=Any),
     order: wp.array(dtype=wp.int32),
     origin: wp.vec3d,
     inv_h: wp.float64,
     kernel: int,
     weights: wp.array3d(dtype=Any),
 ):
-    """For the q-th point in bin order and axis a, in the windows of its cell: the x and y weights and
-    F_a / h^3 times the z weights, the weights of ``point_stencil`` (those of ``spread``); one thread
-    per (q, a). (A discarded point's rows are never read.)"""
+    """For the q-th point in cell order and axis a, in the windows of its cell: the x, y and z
+    weights of ``point_stencil`` (those of ``spread`` and ``interpolate``); one thread per (q, a).
+    (A discarded point's rows are never read.)"""
     q, a = wp.tid()
-    p = order[q]
-    x = points[p]
+    x = points[order[q]]
     start, wx, wy, wz = point_stencil(x, a, origin, inv_h, kernel)
-    value = d(forces[p][a]) * inv_h * inv_h * inv_h
     ox = in_window(wx, start[0] - (int(cell_of(x, 0, origin, inv_h)) - 2))
     oy = in_window(wy, start[1] - (int(cell_of(x, 1, origin, inv_h)) - 2))
     oz = in_window(wz, start[2] - (int(cell_of(x, 2, origin, inv_h)) - 2))
     for n in range(6):
         weights[a, q, n] = type(weights[a, q, n])(ox[n])
         weights[a, q, 6 + n] = type(weights[a, q, n])(oy[n])
-        weights[a, q, 12 + n] = type(weights[a, q, n])(value * oz[n])
+        weights[a, q, 12 + n] = type(weights[a, q, n])(oz[n])
+
+
+@wp.kernel
+def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), inv_h3: wp.float64,
+                  values: wp.array2d(dtype=Any)):
+    """values[a, q] = F_a / h^3 of the q-th point in cell order; one thread per (q, a)."""
+    q, a = wp.tid()
+    values[a, q] = type(values[a, q])(d(forces[order[q]][a]) * inv_h3)
+
+
+@wp.kernel
+def interpolate_sorted(
+    weights: wp.array3d(dtype=Any),
+    keys: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    bins: wp.vec3i,
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    out: wp.array(dtype=Any),
+):
+    """``interpolate`` with the weights of ``sorted_weights`` (the points' sort of the step's
+    spreading): the same sums in the same order, no kernel evaluations; one thread per (q, a)."""
+    q, a = wp.tid()
+    f = u
+    if a == 1:
+        f = v
+    elif a == 2:
+        f = w
+    total = f.dtype(0.0)
+    key = keys[q]
+    if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
+        # the window's first face along each axis; the loops run over its faces in the grid (bounds
+        # known at run time, so that the compiler does not unroll 216 loads into registers)
+        corner = wp.vec3i(key / (bins[2] * bins[1]) - BIN_PAD - 2, (key / bins[2]) % bins[1] - BIN_PAD - 2,
+                          key % bins[2] - BIN_PAD - 2)
+        for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
+            wx = d(weights[a, q, i - corner[0]])
+            if wx != d(0.0):
+                for j in range(wp.max(corner[1], 0), wp.min(corner[1] + 6, f.shape[1])):
+                    wxy = wx * d(weights[a, q, 6 + j - corner[1]])
+                    if wxy != d(0.0):
+                        for k in range(wp.max(corner[2], 0), wp.min(corner[2] + 6, f.shape[2])):
+                            wz = d(weights[a, q, 12 + k - corner[2]])
+                            if wz != d(0.0):
+                                total = total + f[i, j, k] * f.dtype(wxy * wz)
+    out[order[q]][a] = total
 
 
 @wp.func
@@ -281,6 +325,7 @@ def reaching_cells(face: int, along_axis: bool, width: int):
 @wp.kernel
 def spread_gather(
     weights: wp.array3d(dtype=Any),
+    values: wp.array2d(dtype=Any),
     offsets: wp.array(dtype=wp.int32),
     bins: wp.vec3i,
     kernel: int,
@@ -293,7 +338,7 @@ def spread_gather(
 ):
     """f += sum_l F_l delta_h(x - X_l) by gathering (no atomics): one thread per run of
     ``faces_per_thread`` faces (i, j, k0 ..) of one column of a-faces; float64 sums of the weights of
-    ``spread``, in a fixed order. ``threads``: the columns along x and y and the runs a column;
+    ``spread`` (``sorted_weights``) times F_a / h^3 (``sorted_values``), in a fixed order. ``threads``: the columns along x and y and the runs a column;
     consecutive threads take the runs of one column (y_first 0: alike work) or the same run of the
     columns along y (1: they read mostly the same points)."""
     a, t = wp.tid()
@@ -337,7 +382,7 @@ def spread_gather(
                 cell = ((x + BIN_PAD) * bins[1] + y + BIN_PAD) * bins[2] + BIN_PAD + c
                 slot_y = 6 + j - y + 2
                 for q in range(offsets[cell], offsets[cell + 1]):
-                    wxy = d(weights[a, q, slot_x]) * d(weights[a, q, slot_y])
+                    wxy = d(weights[a, q, slot_x]) * d(weights[a, q, slot_y]) * d(values[a, q])
                     for n in range(6):
                         window[n] = window[n] + wxy * d(weights[a, q, 12 + n])
         if c - 2 >= k0:
@@ -379,6 +424,7 @@ def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: w
 @wp.kernel
 def spread_chunked(
     weights: wp.array3d(dtype=Any),
+    values: wp.array2d(dtype=Any),
     keys: wp.array(dtype=wp.int32),
     count: int,
     bins: wp.vec3i,
@@ -386,9 +432,9 @@ def spread_chunked(
     f_v: wp.array3d(dtype=Any),
     f_w: wp.array3d(dtype=Any),
 ):
-    """f += sum_l F_l delta_h(x - X_l) with the weights of ``gather_weights`` (those of ``spread``)
-    for the points in cell order (``keys``: their sorted bins); one thread per (chunk of CHUNK
-    points, axis a, x face di of the points' window)."""
+    """f += sum_l F_l delta_h(x - X_l) with the weights of ``sorted_weights`` (those of ``spread``)
+    times F_a / h^3 (``sorted_values``) for the points in cell order (``keys``: their sorted bins);
+    one thread per (chunk of CHUNK points, axis a, x face di of the points' window)."""
     chunk, a, di = wp.tid()
     f = f_u
     if a == 1:
@@ -410,7 +456,7 @@ def spread_chunked(
                 acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
             anchor = key
             dz = 0
-        wx = f.dtype(weights[a, q, di])
+        wx = f.dtype(weights[a, q, di]) * f.dtype(values[a, q])
         if wx != f.dtype(0.0):
             for m in range(WINDOW_Z):
                 wz[m] = f.dtype(0.0)
@@ -523,13 +569,19 @@ def _vector_overloads():
                              wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
         wp.overload(bin_points, [wp.array(dtype=vec), wp.vec3d, wp.float64, wp.vec3i, wp.array(dtype=wp.int32),
                                  wp.array(dtype=wp.int32), wp.array(dtype=wp.int32)])
-        wp.overload(gather_weights, [wp.array(dtype=vec), wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.vec3d,
-                                     wp.float64, int, wp.array3d(dtype=scalar)])
-        wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.vec3i, int, int,
-                                    wp.vec3i, int, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
-                                    wp.array3d(dtype=scalar)])
-        wp.overload(spread_chunked, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), int, wp.vec3i,
-                                     wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+        wp.overload(sorted_weights, [wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.vec3d, wp.float64, int,
+                                     wp.array3d(dtype=scalar)])
+        wp.overload(sorted_values, [wp.array(dtype=vec), wp.array(dtype=wp.int32), wp.float64,
+                                    wp.array2d(dtype=scalar)])
+        wp.overload(spread_gather, [wp.array3d(dtype=scalar), wp.array2d(dtype=scalar), wp.array(dtype=wp.int32),
+                                    wp.vec3i, int, int, wp.vec3i, int, wp.array3d(dtype=scalar),
+                                    wp.array3d(dtype=scalar), wp.array3d(dtype=scalar)])
+        wp.overload(spread_chunked, [wp.array3d(dtype=scalar), wp.array2d(dtype=scalar), wp.array(dtype=wp.int32),
+                                     int, wp.vec3i, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
+                                     wp.array3d(dtype=scalar)])
+        wp.overload(interpolate_sorted, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.array(dtype=wp.int32),
+                                         wp.vec3i, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
+                                         wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

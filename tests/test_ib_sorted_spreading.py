@@ -134,6 +134,26 @@ def test_sorted_spread_is_the_adjoint_of_interpolation(device, mode, kernel):
     assert abs(lhs - rhs) <= 1e-12 * abs(rhs)
 
 
+@pytest.mark.parametrize("precision, rtol", [("float64", 1e-14), ("float32", 1e-6)])
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_interpolation_from_a_sort_equals_the_direct_interpolation(device, kernel, precision, rtol):
+    """J u from the weights a sorted spreading stored (``IBCoupling.sort``) against ``interpolate``,
+    which evaluates the kernel itself: the same terms in the same order (float64), for points
+    everywhere, on the lattice and beyond the walls (the discard bin's are 0)."""
+    real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
+    rng = np.random.default_rng(12)
+    points = _points(rng, 300)
+    coupling = IBCoupling(GRID, kernel, device, spreading="chunked")
+    x = wp.array(points, dtype=vec, device=device)
+    u = [wp.array(rng.standard_normal(GRID.face_shape(a)), dtype=real, device=device) for a in range(3)]
+    direct, from_sort = (wp.zeros(len(points), dtype=vec, device=device) for _ in range(2))
+    coupling.interpolate(x, u, direct)
+    coupling.interpolate(x, u, from_sort, coupling.sort(x))
+    direct, from_sort = direct.numpy().astype(np.float64), from_sort.numpy().astype(np.float64)
+    assert np.count_nonzero(direct == 0.0) > 10  # points whose support misses the grid
+    assert np.abs(from_sort - direct).max() <= rtol * np.abs(direct).max()
+
+
 def test_spreading_option():
     assert parse_section(IBConfig, {"spreading": "gather"}, "<test>").spreading == "gather"
     assert parse_section(IBConfig, {"spreading": "chunked"}, "<test>").spreading == "chunked"

@@ -342,9 +342,8 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
                 record(name, ms, n * 2 * vec_bytes + 2 * field_bytes,
                        f"IB_5, {SORTED_SPREADING[other.spreading]}, with the sort each call; differs from atomic "
                        f"by {difference:.1e}")
-                ms = timer(lambda: other.prepare_sorted(x, f, force), repeat)
-                record(f"{name}_prep", ms, None, f"{other.spreading}: the bins, radix sort, weights "
-                       + ("and offsets " if other.spreading == "gather" else "") + "alone")
+                ms = timer(lambda: other.sort(x), repeat)
+                record(f"{name}_prep", ms, None, f"{other.spreading}: the bins, radix sort and weights alone")
             if count == counts[-1] and order == "shuffled":  # the run length along z and the order, for tuning
                 default = (gather.sorted_spreading.faces_per_thread, bool(gather.sorted_spreading.y_first))
                 for faces in sorted({4, 8, 16, 32, 64, grid.shape[2] + 1}):
@@ -362,6 +361,11 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             ms = timer(lambda: coupling.interpolate(x, velocity, u), repeat)
             record(f"interp_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
                    f"IB_5, {n} points x 3 components x 125 reads")
+            sort = chunked.sort(x)
+            ms = timer(lambda: chunked.interpolate(x, velocity, u, sort), repeat)
+            record(f"interp_sorted_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
+                   "IB_5 from the weights of a sorted spreading's sort (the midpoint rule's two interpolations "
+                   "at X^{n+1/2}; the sort not included)")
     if wp.get_device(device).is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)

@@ -165,32 +165,55 @@ class IBCoupling:
         self.sorted_spreading = (kinds[spreading](grid, self.kernel, device, self.launches)
                                  if spreading in kinds else None)
 
-    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l)."""
+    def sort(self, positions: wp.array) -> "PointSort | None":
+        """The points in cell order with their weights, for the sorted spreadings (None with
+        ``atomic``): one sort serves the spreading and the interpolations at the same positions."""
+        return None if self.sorted_spreading is None else self.sorted_spreading.cells.sort(positions)
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density, sort: "PointSort | None" = None) -> None:
+        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l); ``sort``: this
+        coupling's sort of the same positions (else a sorted spreading sorts them itself)."""
         if self.sorted_spreading is not None:
-            self.sorted_spreading.spread(positions, forces, force_density)
+            if positions.shape[0]:
+                self.sorted_spreading.spread(sort or self.sort(positions), forces, force_density)
             return
         self.launches.launch(ibk.spread, (positions.shape[0], 3),
                              [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
 
-    def prepare_sorted(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        """A sorted spreading's work before its sums (the sort, the weights, the gather's offsets): for
-        timing it alone."""
-        self.sorted_spreading.prepare(positions, forces, force_density[0].dtype)
-
-    def interpolate(self, positions: wp.array, velocity, out: wp.array) -> None:
-        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``."""
+    def interpolate(self, positions: wp.array, velocity, out: wp.array, sort: "PointSort | None" = None) -> None:
+        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with ``sort``
+        (of the same positions) from its weights, without evaluating the kernel again."""
+        if sort is not None:
+            self.launches.launch(ibk.interpolate_sorted, (sort.count, 3),
+                                 [sort.weights, sort.keys, sort.order, sort.bins, *velocity, out])
+            return
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
 
-class CellSortedPoints:
-    """The points sorted by cell each call, for the spreadings that need it: each point binned into the
-    cell that holds it (a padding of ibk.BIN_PAD cells around the grid, so every cell whose points
-    reach a face has a bin; z fastest) with the bins' counts, a radix sort of (bin, point), and the
-    points' weights in that order (``gather_weights``: the windows of faces c - 2 .. c + 3 of their
-    cell c). The bin arrays take 8 bytes a cell (of the padded grid), the point arrays 16 bytes and 54
-    words a point, made on the first call with a new count."""
+@dataclass(frozen=True)
+class PointSort:
+    """One position array's points in cell order (``CellSort.sort``): the sorted bins (``keys``, the
+    first ``count`` entries), the point at each sorted place (``order``), the weights in their cells'
+    windows (3, count, 18) and, once a spreading has set them, F_a / h^3 in that order (3, count)."""
+
+    keys: wp.array
+    order: wp.array
+    weights: wp.array
+    values: wp.array
+    bins: wp.vec3i
+    count: int
+
+
+class CellSort:
+    """The points sorted by cell, for the sorted spreadings: each point binned into the cell that
+    holds it (a padding of ibk.BIN_PAD cells around the grid, so every cell whose points reach a face
+    has a bin; z fastest) with the bins' counts, a radix sort of (bin, point), and the points'
+    weights in that order (``sorted_weights``: the windows of faces c - 2 .. c + 3 of their cell c).
+    The bin arrays take 4 bytes a cell (of the padded grid), the point arrays 16 bytes and 57 words
+    a point, made on the first call with a new count."""
+
+    REAL = {wp.vec3f: wp.float32, wp.vec3d: wp.float64}
 
     def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
         self.kernel = kernel
@@ -202,32 +225,35 @@ class CellSortedPoints:
         n_bins = int(np.prod([n + 2 * ibk.BIN_PAD for n in grid.shape]))
         self.sort_bits = n_bins.bit_length()  # the keys run to n_bins (the discard bin)
         self.counts = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
-        self._points = {}
+        self._sorts = {}
 
-    def _point_arrays(self, n: int, real):
-        key = (n, real)
-        if key not in self._points:
-            self._points[key] = (wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort needs 2n
-                                 wp.zeros(2 * n, dtype=wp.int32, device=self.device),
-                                 wp.zeros((3, n, 18), dtype=real, device=self.device))
-        return self._points[key]
-
-    def sort(self, positions: wp.array, forces: wp.array, real) -> tuple[wp.array, wp.array]:
-        """Bins, counts, sort and the weights in cell order; returns (sorted bins, weights)."""
+    def sort(self, positions: wp.array) -> PointSort:
+        """Bins, counts, sort and the weights in cell order (into arrays kept for the next call)."""
         n = positions.shape[0]
-        keys, order, weights = self._point_arrays(n, real)
+        real = self.REAL[positions.dtype]
+        if (n, real) not in self._sorts:
+            self._sorts[n, real] = PointSort(wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort: 2n
+                                             wp.zeros(2 * n, dtype=wp.int32, device=self.device),
+                                             wp.zeros((3, n, 18), dtype=real, device=self.device),
+                                             wp.zeros((3, n), dtype=real, device=self.device), self.bins, n)
+        sort = self._sorts[n, real]
         self.counts.zero_()
-        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, keys, order,
+        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, sort.keys, sort.order,
                                                  self.counts])
-        wp.utils.radix_sort_pairs(keys, order, n, end_bit=self.sort_bits)
-        self.launches.launch(ibk.gather_weights, (n, 3), [positions, forces, order, self.origin, self.inv_h,
-                                                          self.kernel, weights])
-        return keys, weights
+        wp.utils.radix_sort_pairs(sort.keys, sort.order, n, end_bit=self.sort_bits)
+        self.launches.launch(ibk.sorted_weights, (n, 3), [positions, sort.order, self.origin, self.inv_h,
+                                                          self.kernel, sort.weights])
+        return sort
+
+    def set_values(self, sort: PointSort, forces: wp.array) -> None:
+        """sort.values = F_a / h^3 of each point in cell order."""
+        self.launches.launch(ibk.sorted_values, (sort.count, 3),
+                             [forces, sort.order, self.inv_h * self.inv_h * self.inv_h, sort.values])
 
 
 class GatherSpreading:
-    """Spreading by gathering. Each call: the points sorted by cell (``CellSortedPoints``), an
-    exclusive scan of the cells' counts into offsets, and the gather."""
+    """Spreading by gathering: the points sorted by cell (``CellSort``), an exclusive scan of the
+    cells' counts into offsets, and the gather."""
 
     # a thread's run of faces along z: on the GPU, enough threads for the card (104 x 104 x 256: 560k)
     # while the 5 cells below and above the run that each thread also visits stay a small overhead;
@@ -238,8 +264,8 @@ class GatherSpreading:
                  faces_per_thread: int | None = None):
         self.kernel = kernel
         self.launches = launches
-        self.points = CellSortedPoints(grid, kernel, device, launches)
-        self.offsets = wp.zeros_like(self.points.counts)
+        self.cells = CellSort(grid, kernel, device, launches)
+        self.offsets = wp.zeros_like(self.cells.counts)
         self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
         if faces_per_thread is None:
             faces_per_thread = self.FACES_PER_THREAD_CUDA if wp.get_device(device).is_cuda else self._faces[2]
@@ -253,44 +279,30 @@ class GatherSpreading:
         self.threads = wp.vec3i(self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
         self.launch_dim = (3, self._faces[0] * self._faces[1] * int(self.threads[2]))
 
-    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        if positions.shape[0] == 0:
-            return
-        weights = self.prepare(positions, forces, force_density[0].dtype)
+    def spread(self, sort: PointSort, forces: wp.array, force_density) -> None:
+        self.cells.set_values(sort, forces)
+        wp.utils.array_scan(self.cells.counts, self.offsets, inclusive=False)
         # the run length and order are set by name at every launch: two run lengths can share a launch
         # size (and so a recorded launch)
         self.launches.launch(ibk.spread_gather, self.launch_dim,
-                             [weights, self.offsets, self.points.bins, self.kernel, self.faces_per_thread,
+                             [sort.weights, sort.values, self.offsets, sort.bins, self.kernel, self.faces_per_thread,
                               self.threads, self.y_first, *force_density],
                              faces_per_thread=self.faces_per_thread, threads=self.threads, y_first=self.y_first)
 
-    def prepare(self, positions: wp.array, forces: wp.array, real) -> wp.array:
-        """The sort, the offsets and the points' weights in cell order (returned)."""
-        _, weights = self.points.sort(positions, forces, real)
-        wp.utils.array_scan(self.points.counts, self.offsets, inclusive=False)
-        return weights
-
 
 class ChunkedSpreading:
-    """Atomic spreading with the contributions summed in registers first: each call sorts the points
-    by cell (``CellSortedPoints``), then one thread per (chunk of ibk.CHUNK sorted points, component,
-    x face of their window) adds one atomic a nonzero face of its window (``spread_chunked``)."""
+    """Atomic spreading with the contributions summed in registers first: the points sorted by cell
+    (``CellSort``), then one thread per (chunk of ibk.CHUNK sorted points, component, x face of their
+    window) adds one atomic a nonzero face of its window (``spread_chunked``)."""
 
     def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
         self.launches = launches
-        self.points = CellSortedPoints(grid, kernel, device, launches)
+        self.cells = CellSort(grid, kernel, device, launches)
 
-    def spread(self, positions: wp.array, forces: wp.array, force_density) -> None:
-        n = positions.shape[0]
-        if n == 0:
-            return
-        keys, weights = self.prepare(positions, forces, force_density[0].dtype)
-        self.launches.launch(ibk.spread_chunked, (-(-n // ibk.CHUNK), 3, 6),
-                             [weights, keys, n, self.points.bins, *force_density])
-
-    def prepare(self, positions: wp.array, forces: wp.array, real) -> tuple[wp.array, wp.array]:
-        """The sort and the points' weights in cell order."""
-        return self.points.sort(positions, forces, real)
+    def spread(self, sort: PointSort, forces: wp.array, force_density) -> None:
+        self.cells.set_values(sort, forces)
+        self.launches.launch(ibk.spread_chunked, (-(-sort.count // ibk.CHUNK), 3, 6),
+                             [sort.weights, sort.values, sort.keys, sort.count, sort.bins, *force_density])
 
 
 class IBIntegrator:
@@ -341,12 +353,14 @@ class IBIntegrator:
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), self._half],
                               a=r(0.5 * dt_s))
             where = self._half
-            c.interpolate(where, velocity, self._u_old)
         else:
             where = x
-        c.spread(where, s.compute_forces(where), fluid.state.force)
+        sort = c.sort(where) if s.n_points else None  # for a sorted spreading: its weights serve J too
+        if self.scheme == "midpoint":
+            c.interpolate(where, velocity, self._u_old, sort)
+        c.spread(where, s.compute_forces(where), fluid.state.force, sort)
         fluid.enqueue_step(dt_s)
-        c.interpolate(where, velocity, self._u_new)
+        c.interpolate(where, velocity, self._u_new, sort)
         if self.scheme == "midpoint":
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
