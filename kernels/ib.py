@@ -88,8 +88,29 @@ weights5 = wp.types.vector(length=5, dtype=wp.float64)
 
 @wp.func
 def axis_weights(s: wp.float64, start: int, width: int, kernel: int):
-    """The 1-D weights phi(s - i) for i = start .. start + width - 1 (unused entries 0)."""
+    """The 1-D weights phi(s - i) for i = start .. start + width - 1 (unused entries 0).
+
+    IB_5's five weights share one central piece: with r = s - (start + 2) in [-1/2, 1/2), the outer
+    pieces of ``phi`` at r + 1, r - 1, r + 2, r - 2 are polynomials in r plus a multiple of
+    ib5_core(r) (the construction of the kernel), so one square root serves the stencil instead of
+    five (the GPU's float64 square roots and divisions were most of a weight evaluation's cost)."""
     w = weights5()
+    if kernel == IB_5:
+        k = (d(38.0) - wp.sqrt(d(69.0))) / d(60.0)
+        r = s - d(float(start + 2))
+        core = ib5_core(r, k)
+        r2 = r * r
+        r3 = r2 * r
+        near = d(4.0) - d(4.0) * core - k - r2
+        near_odd = (d(3.0) * k - d(4.0)) * r + r3
+        far = d(-2.0) + d(2.0) * core + d(2.0) * k + d(2.0) * r2
+        far_odd = (d(1.0) - d(3.0) * k) * r - r3
+        w[0] = (far + far_odd) / d(12.0)
+        w[1] = (near + near_odd) / d(6.0)
+        w[2] = core
+        w[3] = (near - near_odd) / d(6.0)
+        w[4] = (far - far_odd) / d(12.0)
+        return w
     for m in range(width):
         w[m] = phi(s - d(float(start + m)), kernel)
     return w
