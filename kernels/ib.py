@@ -155,31 +155,21 @@ def spread(
     width = support_of(kernel)
     inv_h3 = type(forces[p][0])(inv_h * inv_h * inv_h)
     value = forces[p][a] * inv_h3
-    shape = wp.vec3i(f_u.shape[0], f_u.shape[1], f_u.shape[2])
-    if a == 1:
-        shape = wp.vec3i(f_v.shape[0], f_v.shape[1], f_v.shape[2])
-    elif a == 2:
-        shape = wp.vec3i(f_w.shape[0], f_w.shape[1], f_w.shape[2])
+    f = component(a, f_u, f_v, f_w)
     for di in range(width):
         i = start[0] + di
-        if i < 0 or i >= shape[0]:
+        if i < 0 or i >= f.shape[0]:
             continue
         for dj in range(width):
             j = start[1] + dj
-            if j < 0 or j >= shape[1]:
+            if j < 0 or j >= f.shape[1]:
                 continue
             wxy = wx[di] * wy[dj]
             for dk in range(width):
                 k = start[2] + dk
-                if k < 0 or k >= shape[2]:
+                if k < 0 or k >= f.shape[2]:
                     continue
-                contribution = value * type(value)(wxy * wz[dk])
-                if a == 0:
-                    wp.atomic_add(f_u, i, j, k, contribution)
-                elif a == 1:
-                    wp.atomic_add(f_v, i, j, k, contribution)
-                else:
-                    wp.atomic_add(f_w, i, j, k, contribution)
+                wp.atomic_add(f, i, j, k, value * type(value)(wxy * wz[dk]))
 
 
 # Gather spreading. The points are binned into the cells that hold them (cells -BIN_PAD .. n + BIN_PAD - 1
@@ -192,6 +182,24 @@ def spread(
 # on the GPU), and after cell c face c - 2 has all its points.
 BIN_PAD = wp.constant(3)
 window6 = wp.types.vector(length=6, dtype=wp.float64)
+
+
+@wp.func
+def component(a: int, u: wp.array3d(dtype=Any), v: wp.array3d(dtype=Any), w: wp.array3d(dtype=Any)):
+    """The face array of component a."""
+    if a == 1:
+        return v
+    if a == 2:
+        return w
+    return u
+
+
+@wp.func
+def window_corner(key: int, bins: wp.vec3i):
+    """The first face along each axis of the window (faces c - 2 .. c + 3) of the cell with bin key
+    ``key`` (``point_bin``)."""
+    return wp.vec3i(key / (bins[2] * bins[1]) - BIN_PAD - 2, (key / bins[2]) % bins[1] - BIN_PAD - 2,
+                    key % bins[2] - BIN_PAD - 2)
 
 
 @wp.func
@@ -306,18 +314,13 @@ def interpolate_sorted(
     """``interpolate`` with the weights of ``sorted_weights`` (the points' sort of the step's
     spreading): the same sums in the same order, no kernel evaluations; one thread per (q, a)."""
     q, a = wp.tid()
-    f = u
-    if a == 1:
-        f = v
-    elif a == 2:
-        f = w
+    f = component(a, u, v, w)
     total = f.dtype(0.0)
     key = keys[q]
     if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
         # the window's first face along each axis; the loops run over its faces in the grid (bounds
         # known at run time, so that the compiler does not unroll 216 loads into registers)
-        corner = wp.vec3i(key / (bins[2] * bins[1]) - BIN_PAD - 2, (key / bins[2]) % bins[1] - BIN_PAD - 2,
-                          key % bins[2] - BIN_PAD - 2)
+        corner = window_corner(key, bins)
         for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
             wx = d(weights[a, q, i - corner[0]])
             if wx != d(0.0):
@@ -359,9 +362,10 @@ def spread_gather(
 ):
     """f += sum_l F_l delta_h(x - X_l) by gathering (no atomics): one thread per run of
     ``faces_per_thread`` faces (i, j, k0 ..) of one column of a-faces; float64 sums of the weights of
-    ``spread`` (``sorted_weights``) times F_a / h^3 (``sorted_values``), in a fixed order. ``threads``: the columns along x and y and the runs a column;
-    consecutive threads take the runs of one column (y_first 0: alike work) or the same run of the
-    columns along y (1: they read mostly the same points)."""
+    ``spread`` (``sorted_weights``) times F_a / h^3 (``sorted_values``), in a fixed order.
+    ``threads``: the columns along x and y and the runs a column; consecutive threads take the runs
+    of one column (y_first 0: alike work) or the same run of the columns along y (1: they read
+    mostly the same points)."""
     a, t = wp.tid()
     if y_first == 0:
         run = t % threads[2]
@@ -371,11 +375,7 @@ def spread_gather(
         j = t % threads[1]
         i = (t / threads[1]) % threads[0]
         run = t / (threads[1] * threads[0])
-    f = f_u
-    if a == 1:
-        f = f_v
-    elif a == 2:
-        f = f_w
+    f = component(a, f_u, f_v, f_w)
     k0 = run * faces_per_thread
     if i >= f.shape[0] or j >= f.shape[1] or k0 >= f.shape[2]:
         return
@@ -428,16 +428,15 @@ WINDOW_Z = wp.constant(12)
 @wp.func
 def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: wp.vec3i):
     """f += the window ``acc`` anchored at cell key ``anchor``, the x face ``di`` of its window."""
-    cz = anchor % bins[2] - BIN_PAD
-    cy = (anchor / bins[2]) % bins[1] - BIN_PAD
-    i = anchor / (bins[2] * bins[1]) - BIN_PAD - 2 + di
+    corner = window_corner(anchor, bins)
+    i = corner[0] + di
     if i < 0 or i >= f.shape[0]:
         return
     for dj in range(6):
-        j = cy - 2 + dj
+        j = corner[1] + dj
         if j >= 0 and j < f.shape[1]:
             for m in range(WINDOW_Z):
-                k = cz - 2 + m
+                k = corner[2] + m
                 if acc[dj, m] != f.dtype(0.0) and k >= 0 and k < f.shape[2]:
                     wp.atomic_add(f, i, j, k, acc[dj, m])
 
@@ -457,11 +456,7 @@ def spread_chunked(
     times F_a / h^3 (``sorted_values``) for the points in cell order (``keys``: their sorted bins);
     one thread per (chunk of CHUNK points, axis a, x face di of the points' window)."""
     chunk, a, di = wp.tid()
-    f = f_u
-    if a == 1:
-        f = f_v
-    elif a == 2:
-        f = f_w
+    f = component(a, f_u, f_v, f_w)
     discard = bins[0] * bins[1] * bins[2]
     acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
     wz = wp.vector(length=WINDOW_Z, dtype=f.dtype)
@@ -506,11 +501,7 @@ def interpolate(
     p, a = wp.tid()
     start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
-    q = u
-    if a == 1:
-        q = v
-    elif a == 2:
-        q = w
+    q = component(a, u, v, w)
     total = type(out[p][0])(0.0)
     for di in range(width):
         i = start[0] + di
