@@ -167,38 +167,13 @@ def test_spreading_option():
 def test_a_coupled_run_with_sorted_spreading_follows_the_atomic_one(tmp_path):
     """The scene option reaches the coupling: a stretched ring of linked points pulls the fluid for a
     few steps; positions and velocities agree to rounding (float64)."""
-    from zfwarp.ib import LAW_LINEAR, LagrangianBody
-    from zfwarp.scene import load_scene
-    from zfwarp.simulation import Simulation
+    from test_stability import _ring_simulation
 
-    n = 60
-    theta = 2 * np.pi * np.arange(n) / n
-    points = np.stack([0.01 * np.cos(theta), 0.012 * np.sin(theta), np.full(n, 0.002)], 1)
-    links = np.stack([np.arange(n), np.roll(np.arange(n), -1)], 1)
-    rest = 0.5 * np.linalg.norm(points[links[:, 1]] - points[links[:, 0]], axis=1)
-    body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
-                          np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
     results = {}
     for mode in ("atomic", *SORTED):
-        path = tmp_path / f"{mode}.toml"
-        path.write_text(f"""
-name = "ring_{mode}"
-precision = "float64"
-[grid]
-cells = [10, 10, 8]
-h_cm = 4.0e-3
-origin_cm = [-0.02, -0.02, -0.014]
-[fluid]
-[time]
-dt_s = 2.0e-6
-end_time_s = 1.0e-5
-[pressure_solver]
-rtol = 1e-12
-[ib]
-spreading = "{mode}"
-""")
-        simulation = Simulation(load_scene(path), "cpu", model=body)
+        simulation = _ring_simulation(tmp_path, spreading=mode, rtol=1e-12)
         assert simulation.integrator.coupling.spreading == mode
+        points = simulation.positions_numpy()
         for _ in range(4):
             simulation.step()
         results[mode] = (simulation.positions_numpy(), simulation.point_velocities_numpy())

@@ -126,12 +126,13 @@ max_speed_cm_s = {bound}
 sample_every_steps = 5
 pictures = false
 [ib]
-spreading = "atomic"
+spreading = "{spreading}"
 """
 
 
-def _ring_simulation(tmp_path, precision="float64", bound=500.0):
-    """A stretched ring of 60 linked points (the one of test_ib_sorted_spreading) that pulls the fluid."""
+def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atomic", rtol=None):
+    """A stretched ring of 60 linked points that pulls the fluid (the CG's rtol by default 1e-10 in
+    float64, 1e-5 in float32)."""
     from zfwarp.ib import LAW_LINEAR, LagrangianBody
     from zfwarp.scene import load_scene
     from zfwarp.simulation import Simulation
@@ -143,9 +144,10 @@ def _ring_simulation(tmp_path, precision="float64", bound=500.0):
     rest = 0.5 * np.linalg.norm(points[links[:, 1]] - points[links[:, 0]], axis=1)
     body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
                           np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
-    path = tmp_path / f"ring_{precision}_{bound:g}.toml"
-    path.write_text(RING_SCENE.format(precision=precision, bound=repr(bound),
-                                       rtol=1e-10 if precision == "float64" else 1e-5))
+    path = tmp_path / f"ring_{precision}_{bound:g}_{spreading}.toml"
+    if rtol is None:
+        rtol = 1e-10 if precision == "float64" else 1e-5
+    path.write_text(RING_SCENE.format(precision=precision, bound=repr(bound), rtol=rtol, spreading=spreading))
     return Simulation(load_scene(path), "cpu", model=body)
 
 
