@@ -122,22 +122,35 @@ def test_sinusoidal_inflow_periodic_state_against_the_transfer_function():
           f"amplitude error {amp_err:.4g} dyn/cm^2, phase error {phase_err:.4g} rad")
 
 
-def test_startup_ramp():
+@pytest.mark.parametrize("hold", [True, False])
+def test_startup_ramp(hold):
+    """The start-up's formulas (docs/boundary.md), with a linear P_V and a varying flux. Held (the
+    authors'): P_wk stays at its initial value until t_on, the ramp goes to P_wk(0) and R_p Q is added
+    in full; from t_on P_wk integrates by backward Euler from P_wk(0). Integrated: the ramp goes to the
+    live P_Ao."""
     p_v = lambda t: mmhg_to_dyn_cm2(1.0 + 10.0 * t)  # noqa: E731  a known inlet
-    outlet = RCROutlet(PARAMS, t_on_s=0.08, equal_fraction=0.1, p_ventricle=p_v)
-    dt = 1e-3
-    seen = []
+    q = lambda k: 1e-3 * (1.0 + math.sin(0.1 * k))  # noqa: E731
+    p_wk0 = mmhg_to_dyn_cm2(1.2575)
+    outlet = RCROutlet(PARAMS, p_wk_initial_dyn_cm2=p_wk0, t_on_s=0.08, equal_fraction=0.1, p_ventricle=p_v,
+                       hold_during_startup=hold)
+    c, r_d, r_p = PARAMS.c_cm5_dyn, PARAMS.r_d_dyn_s_cm5, PARAMS.r_p_dyn_s_cm5
+    dt, p_wk, q_last, k = 1e-3, p_wk0, 0.0, 0  # p_wk, q_last: the network by hand
     while outlet.t_s < 0.1 - 1e-12:
-        seen.append((outlet.t_s, outlet.outlet_pressure_dyn_cm2(), outlet.p_ao_dyn_cm2))
-        outlet.advance(dt, 1e-3)
-    for t, p_out, p_ao in seen:
+        t, p_out = outlet.t_s, outlet.outlet_pressure_dyn_cm2()
         if t < 0.008 - 1e-12:
             assert p_out == pytest.approx(p_v(t), rel=1e-14)
         elif t < 0.08 - 1e-12:
             s = (t - 0.008) / 0.072
-            assert p_out == pytest.approx((1 - s) * p_v(0.008) + s * p_ao, rel=1e-12)
+            proximal = r_p * q_last if hold else s * r_p * q_last  # held: R_p Q in full, as the authors add it
+            assert p_out == pytest.approx((1 - s) * p_v(0.008) + s * p_wk + proximal, rel=1e-12)
+            assert hold == (p_wk == p_wk0)
         else:
-            assert p_out == p_ao
+            assert p_out == pytest.approx(p_wk + r_p * q_last, rel=1e-14)
+        outlet.advance(dt, q(k))
+        if not hold or t >= 0.08 - 1e-12:
+            p_wk = (c / dt * p_wk + q(k)) / (c / dt + 1.0 / r_d)
+        q_last, k = q(k), k + 1
+        assert outlet.p_wk_dyn_cm2 == pytest.approx(p_wk, rel=1e-14)
 
 
 def test_checkpoint_round_trip():

@@ -31,11 +31,12 @@ def test_fit_recovers_a_known_valve_law():
 
 def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
     """Against an independent reference: the default scene's FSI run (one cycle, CPU). Fitted to its
-    valve flow, the surrogate gives its stroke volume, P_Ao and gradient within 3%."""
+    valve flow, the surrogate gives its stroke volume, P_Ao and gradient within 3%. That run integrated
+    the Windkessel during the start-up (before 2026-12-13), so the surrogate replays it that way."""
     series = surrogate._read_series(CPU_RUN / "timeseries.h5")
     law = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], 0.32)
     fsi = json.loads((CPU_RUN / "summary.json").read_text())
-    mine = surrogate.surrogate_metrics(reconstruction.SHIPPED, law, cycle=0)
+    mine = surrogate.surrogate_metrics(reconstruction.SHIPPED, law, cycle=0, hold_during_startup=False)
     for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "q_max_ul_s", "gradient_peak_mmhg"):
         assert mine[key] == pytest.approx(fsi[key], rel=0.03), key
 

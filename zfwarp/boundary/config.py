@@ -70,6 +70,8 @@ class OutletConfig:
     startup: bool = option(True, doc="start-up: P_out = P_V, then a linear ramp to the Windkessel pressure")
     t_on_fraction: float = option(0.25, doc="t_on, end of the start-up ramp, as a fraction of the cycle", ge=0.0)
     equal_fraction: float = option(0.1, doc="P_out = P_V until equal_fraction t_on", ge=0.0, lt=1.0)
+    hold_windkessel_in_startup: bool = option(True, doc="hold P_wk at p_wk_initial until t_on, as the authors do "
+                                              "(false: integrate it from t = 0, zfwarp's start-up before 2026-12-13)")
     update_every_steps: int = option(1, doc="advance the RCR once every this many steps, with the mean outlet "
                                      "flux over them (the outlet pressure then lags by up to that many steps, "
                                      "and the recorded fluxes are the last block's means)", ge=1)
@@ -90,4 +92,5 @@ class OutletConfig:
         """The outlet; ``p_ventricle`` (t -> dyn/cm^2, e.g. the inlet waveform) enables the start-up."""
         return RCROutlet(self.rcr_parameters(), p_wk_initial_dyn_cm2=mmhg_to_dyn_cm2(self.p_wk_initial_mmhg),
                          t_on_s=self.t_on_fraction * cycle_s, equal_fraction=self.equal_fraction,
-                         p_ventricle=p_ventricle if self.startup else None)
+                         p_ventricle=p_ventricle if self.startup else None,
+                         hold_during_startup=self.hold_windkessel_in_startup)

@@ -12,18 +12,21 @@ the new velocity, backward Euler::
 
     P_wk <- (C/dt P_wk + Q) / (C/dt + 1/R_d),      P_Ao = P_wk + R_p Q.
 
-Start-up (the authors' ``RCR_ON_TIME`` with ``P_initial_aorta_equal_to_ventricle``): the pressure
-imposed at the outlet is
+Start-up (the authors' ``RCR_ON_TIME`` with ``P_initial_aorta_equal_to_ventricle``, as in their
+``CirculationModel_aorta.cpp`` of 2025-2026): the pressure imposed at the outlet is
 
     t <  t_eq = equal_fraction t_on:   P_out(t) = P_V(t)                  (the outlet follows the inlet)
-    t_eq <= t < t_on:                  P_out(t) = (1 - s) P_V(t_eq) + s P_Ao(t),  s = (t - t_eq)/(t_on - t_eq)
-    t >= t_on:                         P_out(t) = P_Ao(t)
+    t_eq <= t < t_on:                  P_out(t) = (1 - s) P_V(t_eq) + s P_wk(0) + R_p Q,  s = (t - t_eq)/(t_on - t_eq)
+    t >= t_on:                         P_out(t) = P_Ao(t) = P_wk(t) + R_p Q
 
 with t_on = cycle/4 and equal_fraction = 1/10 by default. What is ramped is the *weight* s, linearly
-from 0 to 1; the two ends are the ventricular pressure held at its value at t_eq (the authors keep it
-in ``d_P_min_linear_interp``) and the live Windkessel pressure. P_out is continuous at t_eq and t_on.
-The Windkessel is integrated from t = 0 with the real outlet flux throughout, so at t_on it already
-carries the flow history; P_wk starts at 1.2575 mmHg.
+from 0 to 1; its two ends are the ventricular pressure held at its value at t_eq (the authors keep it
+in ``d_P_min_linear_interp``) and the Windkessel pressure, to which the proximal drop R_p Q is added
+in full ("then gets the proximal resistance, no capacitor"). The capacitor is *held* at P_wk(0) =
+1.2575 mmHg until t_on (the authors integrate it only in their ``else`` branch), so the volume that
+leaves during the start-up does not charge it. ``hold_during_startup=False`` integrates it from
+t = 0 instead and ramps to the live P_Ao, zfwarp's reading of the start-up before it read that code
+(kept to replay runs made with it; docs/boundary.md gives the difference it makes).
 
 All quantities are CGS: pressure dyn/cm^2, flux ml/s, resistance dyn s/cm^5, compliance cm^5/dyn.
 """
@@ -141,13 +144,15 @@ class RCROutlet:
 
     def __init__(self, params: RCRParameters, *, p_wk_initial_dyn_cm2: float = mmhg_to_dyn_cm2(1.2575),
                  t_on_s: float = 0.32 / 4.0, equal_fraction: float = 0.1,
-                 p_ventricle: Callable[[float], float] | None = None, t_s: float = 0.0):
+                 p_ventricle: Callable[[float], float] | None = None, t_s: float = 0.0,
+                 hold_during_startup: bool = True):
         if t_on_s < 0.0 or not (0.0 <= equal_fraction < 1.0):
             raise ValueError("expected t_on_s >= 0 and 0 <= equal_fraction < 1")
         self.params = params
         self.t_on_s = float(t_on_s)
         self.equal_fraction = float(equal_fraction)
         self.p_ventricle = p_ventricle
+        self.hold_during_startup = bool(hold_during_startup)
         self.t_s = float(t_s)
         self.p_wk_dyn_cm2 = float(p_wk_initial_dyn_cm2)
         self.q_ml_s = 0.0
@@ -160,9 +165,11 @@ class RCROutlet:
         return self.p_wk_dyn_cm2 + self.params.r_p_dyn_s_cm5 * self.q_ml_s
 
     def advance(self, dt_s: float, q_ml_s: float) -> float:
-        """One backward-Euler step with the outlet flux at the new time; returns P_Ao (dyn/cm^2)."""
-        c_dt = self.params.c_cm5_dyn / dt_s
-        self.p_wk_dyn_cm2 = (c_dt * self.p_wk_dyn_cm2 + q_ml_s) / (c_dt + 1.0 / self.params.r_d_dyn_s_cm5)
+        """One backward-Euler step with the outlet flux at the new time; returns P_Ao (dyn/cm^2).
+        Before t_on, with the start-up's capacitor held, only the flux and the time move."""
+        if not self.holding:
+            c_dt = self.params.c_cm5_dyn / dt_s
+            self.p_wk_dyn_cm2 = (c_dt * self.p_wk_dyn_cm2 + q_ml_s) / (c_dt + 1.0 / self.params.r_d_dyn_s_cm5)
         self.q_ml_s = float(q_ml_s)
         self.t_s += dt_s
         self.steps += 1
@@ -172,6 +179,11 @@ class RCROutlet:
     @property
     def t_equal_s(self) -> float:
         return self.equal_fraction * self.t_on_s
+
+    @property
+    def holding(self) -> bool:
+        """Whether the capacitor is held now (the start-up before t_on, as the authors do)."""
+        return self.hold_during_startup and self.p_ventricle is not None and self.t_s < self.t_on_s
 
     def ramp_weight(self, t_s: float | None = None) -> float:
         """s(t): 0 before t_eq, linear to 1 at t_on, 1 after."""
@@ -190,7 +202,10 @@ class RCROutlet:
         if t < self.t_equal_s:
             return float(self.p_ventricle(t))
         s = self.ramp_weight(t)
-        return (1.0 - s) * float(self.p_ventricle(self.t_equal_s)) + s * self.p_ao_dyn_cm2
+        held_end = float(self.p_ventricle(self.t_equal_s))
+        if self.hold_during_startup:
+            return (1.0 - s) * held_end + s * self.p_wk_dyn_cm2 + self.params.r_p_dyn_s_cm5 * self.q_ml_s
+        return (1.0 - s) * held_end + s * self.p_ao_dyn_cm2
 
     # -- checkpoints ------------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -198,11 +213,11 @@ class RCROutlet:
         return dict(t_s=self.t_s, p_wk_dyn_cm2=self.p_wk_dyn_cm2, q_ml_s=self.q_ml_s, steps=self.steps,
                     r_p_dyn_s_cm5=self.params.r_p_dyn_s_cm5, c_cm5_dyn=self.params.c_cm5_dyn,
                     r_d_dyn_s_cm5=self.params.r_d_dyn_s_cm5, t_on_s=self.t_on_s,
-                    equal_fraction=self.equal_fraction)
+                    equal_fraction=self.equal_fraction, hold_during_startup=float(self.hold_during_startup))
 
     def load_state_dict(self, state: dict) -> None:
         """Restore ``state_dict()``; the parameters must match this outlet's (else ValueError)."""
-        for key in ("r_p_dyn_s_cm5", "c_cm5_dyn", "r_d_dyn_s_cm5", "t_on_s", "equal_fraction"):
+        for key in ("r_p_dyn_s_cm5", "c_cm5_dyn", "r_d_dyn_s_cm5", "t_on_s", "equal_fraction", "hold_during_startup"):
             mine = getattr(self.params, key) if hasattr(self.params, key) else getattr(self, key)
             if not math.isclose(float(state[key]), mine, rel_tol=1e-12, abs_tol=0.0):
                 raise ValueError(f"checkpoint has {key} = {state[key]!r}, this outlet has {mine!r}")

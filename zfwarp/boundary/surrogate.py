@@ -99,15 +99,17 @@ def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, first_cycle_s: float) 
 
 
 def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, rcr: RCRParameters | None = None,
-                  cycles: int = 2, dt_s: float = 5e-5) -> dict:
+                  cycles: int = 2, dt_s: float = 5e-5, hold_during_startup: bool = True) -> dict:
     """The 0D run: the smoothed curve drives the valve law into the RCR outlet, with the authors'
-    start-up, explicit in the outlet pressure as in the FSI step (``docs/valve_run.md``)."""
+    start-up (or, ``hold_during_startup=False``, the one of runs made before 2026-12-13), explicit in
+    the outlet pressure as in the FSI step (``docs/valve_run.md``)."""
     rcr = rcr or derive_rcr_parameters(**PAPER_INPUTS)
     n = int(round(cycles * prm.cycle_s / dt_s))
     t = np.arange(1, n + 1) * dt_s
     wave = reconstruction.smoothed_waveform(prm)
     p_v = wave.pressure_dyn_cm2(t)
-    outlet = RCROutlet(rcr, t_on_s=prm.cycle_s / 4.0, p_ventricle=wave.pressure_dyn_cm2)
+    outlet = RCROutlet(rcr, t_on_s=prm.cycle_s / 4.0, p_ventricle=wave.pressure_dyn_cm2,
+                       hold_during_startup=hold_during_startup)
     p_out, q = np.empty(n), np.empty(n)
     returned_ml = law.closing_volume_ml  # closed at rest
     for i in range(n):
@@ -124,8 +126,8 @@ def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, r
     return dict(t_s=t, p_v_mmhg=p_v / DYN_CM2_PER_MMHG, p_ao_mmhg=p_out / DYN_CM2_PER_MMHG, q_valve_ml_s=q)
 
 
-def surrogate_metrics(prm, law, rcr=None, cycle: int = 1) -> dict:
-    series = run_surrogate(prm, law, rcr, cycles=cycle + 1)
+def surrogate_metrics(prm, law, rcr=None, cycle: int = 1, hold_during_startup: bool = True) -> dict:
+    series = run_surrogate(prm, law, rcr, cycles=cycle + 1, hold_during_startup=hold_during_startup)
     return cycle_metrics(series, prm.cycle_s, cycle=cycle, **_RE_INPUTS)
 
 

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The paper's coarse scene (configs/zebrafish_coarse.toml: h = 10 um, the IB tube) for two cycles on the
+# GPU machine (issue 5), in calls of at most 600 s: each call runs until LIMIT_S, stops the run with a
+# checkpoint (SIGTERM) and the next call resumes it. The one change from the shipped scene: the outlet is
+# updated every 10 steps so that a block of 10 steps is one CUDA graph (docs/accuracy.md: blocks of 10
+# change the solid-cell scene's second-cycle metrics by less than 0.1%). From the repository root of a
+# copy installed as in ../shared/tools/gpu/README.md (PYTHONPATH=/tmp/site, python3 -P):
+#
+#     bash benchmarks/gpu_coarse_ib.sh OUT_DIR [LIMIT_S] [SPREADING]
+#
+# When the run is complete it copies summary.json, the time series and the snapshots that the report
+# and the pictures read (benchmarks/thin_run.py) to OUT_DIR/coarse_ib_two_cycles.
+set -u
+OUT=${1:?usage: bash benchmarks/gpu_coarse_ib.sh OUT_DIR [LIMIT_S] [SPREADING]}
+LIMIT_S=${2:-570}
+SPREADING=${3:-atomic}
+RUN=/tmp/zfwarp_coarse_ib
+SCENE=/tmp/zfwarp_window_scenes/coarse_ib_blocks10.toml
+mkdir -p "$OUT" /tmp/zfwarp_window_scenes
+export PYTHONUNBUFFERED=1
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee -a "$OUT/card.txt"
+sed -e 's/^name = ".*"/name = "zebrafish_coarse_blocks10"/' \
+    -e 's/^parameters = "derived"/parameters = "derived"\nupdate_every_steps = 10/' \
+    -e "s/^delta = \"IB_5\"/delta = \"IB_5\"\nspreading = \"$SPREADING\"/" configs/zebrafish_coarse.toml > $SCENE
+RESUME=""
+ls $RUN/checkpoint_*.h5 > /dev/null 2>&1 && RESUME="--resume"
+echo "coarse IB-tube scene, spreading $SPREADING, ${RESUME:-from rest}, until t=$LIMIT_S s"
+timeout -s TERM $((LIMIT_S - SECONDS)) python3 -P -m zfwarp.simulate --config $SCENE --device cuda --out $RUN \
+  --no-pictures --no-progress $RESUME > /tmp/zfwarp_coarse_ib.log 2>&1
+RC=$?
+echo "simulate rc=$RC t=$SECONDS s"
+tr '\r' '\n' < /tmp/zfwarp_coarse_ib.log | grep -v "^\s*$" | grep -v Warn > "$OUT/simulate_log_$(date +%H%M%S).txt"
+tail -n 40 /tmp/zfwarp_coarse_ib.log | cut -c1-200
+if [ $RC -eq 0 ] && [ -f $RUN/summary.json ]; then
+  python3 -P benchmarks/thin_run.py $RUN "$OUT/coarse_ib_two_cycles" && cp $SCENE "$OUT/coarse_ib_two_cycles/"
+  ls -la "$OUT/coarse_ib_two_cycles"
+else
+  ls $RUN | tail -3
+fi
