@@ -132,6 +132,10 @@ def _header(scene: Scene, sim, steps: int, device: str, model_source) -> str:
         how = "derived from the data (fsi.md 5)" if scene.outlet.parameters == "derived" else "given"
         lines.append(f"outlet: RCR {how}: R_p = {p.r_p_dyn_s_cm5:.5g} dyn s/cm^5, C = {p.c_cm5_dyn:.5g} cm^5/dyn, "
                      f"R_d = {p.r_d_dyn_s_cm5:.5g} dyn s/cm^5 (paper prints R_p = 1.3e4; see docs/boundary.md)")
+        if scene.outlet.startup:
+            held = "held at" if scene.outlet.hold_windkessel_in_startup else "integrated from"
+            lines.append(f"outlet start-up: P_out = P_V, then a ramp to the Windkessel until t_on = "
+                         f"{sim.outlet.t_on_s:g} s, its P_wk {held} {scene.outlet.p_wk_initial_mmhg:g} mmHg")
     return "\n".join(lines)
 
 
