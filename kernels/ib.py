@@ -278,25 +278,25 @@ def sorted_weights(
     weights: wp.array3d(dtype=Any),
 ):
     """For the q-th point in cell order and axis a, in the windows of its cell: the x, y and z
-    weights of ``point_stencil`` (those of ``spread`` and ``interpolate``); one thread per (q, a).
-    (A discarded point's rows are never read.)"""
-    q, a = wp.tid()
+    weights of ``point_stencil`` (those of ``spread`` and ``interpolate``) at weights[a, slot, q];
+    one thread per (a, q), so that a warp's stores are contiguous. (A discarded point's are never read.)"""
+    a, q = wp.tid()
     x = points[order[q]]
     start, wx, wy, wz = point_stencil(x, a, origin, inv_h, kernel)
     ox = in_window(wx, start[0] - (int(cell_of(x, 0, origin, inv_h)) - 2))
     oy = in_window(wy, start[1] - (int(cell_of(x, 1, origin, inv_h)) - 2))
     oz = in_window(wz, start[2] - (int(cell_of(x, 2, origin, inv_h)) - 2))
     for n in range(6):
-        weights[a, q, n] = type(weights[a, q, n])(ox[n])
-        weights[a, q, 6 + n] = type(weights[a, q, n])(oy[n])
-        weights[a, q, 12 + n] = type(weights[a, q, n])(oz[n])
+        weights[a, n, q] = type(weights[a, n, q])(ox[n])
+        weights[a, 6 + n, q] = type(weights[a, n, q])(oy[n])
+        weights[a, 12 + n, q] = type(weights[a, n, q])(oz[n])
 
 
 @wp.kernel
 def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), inv_h3: wp.float64,
                   values: wp.array2d(dtype=Any)):
-    """values[a, q] = F_a / h^3 of the q-th point in cell order; one thread per (q, a)."""
-    q, a = wp.tid()
+    """values[a, q] = F_a / h^3 of the q-th point in cell order; one thread per (a, q)."""
+    a, q = wp.tid()
     values[a, q] = type(values[a, q])(d(forces[order[q]][a]) * inv_h3)
 
 
@@ -312,8 +312,8 @@ def interpolate_sorted(
     out: wp.array(dtype=Any),
 ):
     """``interpolate`` with the weights of ``sorted_weights`` (the points' sort of the step's
-    spreading): the same sums in the same order, no kernel evaluations; one thread per (q, a)."""
-    q, a = wp.tid()
+    spreading): the same sums in the same order, no kernel evaluations; one thread per (a, q)."""
+    a, q = wp.tid()
     f = component(a, u, v, w)
     total = f.dtype(0.0)
     key = keys[q]
@@ -322,13 +322,13 @@ def interpolate_sorted(
         # known at run time, so that the compiler does not unroll 216 loads into registers)
         corner = window_corner(key, bins)
         for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
-            wx = d(weights[a, q, i - corner[0]])
+            wx = d(weights[a, i - corner[0], q])
             if wx != d(0.0):
                 for j in range(wp.max(corner[1], 0), wp.min(corner[1] + 6, f.shape[1])):
-                    wxy = wx * d(weights[a, q, 6 + j - corner[1]])
+                    wxy = wx * d(weights[a, 6 + j - corner[1], q])
                     if wxy != d(0.0):
                         for k in range(wp.max(corner[2], 0), wp.min(corner[2] + 6, f.shape[2])):
-                            wz = d(weights[a, q, 12 + k - corner[2]])
+                            wz = d(weights[a, 12 + k - corner[2], q])
                             if wz != d(0.0):
                                 total = total + f[i, j, k] * f.dtype(wxy * wz)
     out[order[q]][a] = total
@@ -403,9 +403,9 @@ def spread_gather(
                 cell = ((x + BIN_PAD) * bins[1] + y + BIN_PAD) * bins[2] + BIN_PAD + c
                 slot_y = 6 + j - y + 2
                 for q in range(offsets[cell], offsets[cell + 1]):
-                    wxy = d(weights[a, q, slot_x]) * d(weights[a, q, slot_y]) * d(values[a, q])
+                    wxy = d(weights[a, slot_x, q]) * d(weights[a, slot_y, q]) * d(values[a, q])
                     for n in range(6):
-                        window[n] = window[n] + wxy * d(weights[a, q, 12 + n])
+                        window[n] = window[n] + wxy * d(weights[a, 12 + n, q])
         if c - 2 >= k0:
             f[i, j, c - 2] = f[i, j, c - 2] + type(f[i, j, c - 2])(window[0])
         for n in range(5):
@@ -472,14 +472,14 @@ def spread_chunked(
                 acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
             anchor = key
             dz = 0
-        wx = f.dtype(weights[a, q, di]) * f.dtype(values[a, q])
+        wx = f.dtype(weights[a, di, q]) * f.dtype(values[a, q])
         if wx != f.dtype(0.0):
             for m in range(WINDOW_Z):
                 wz[m] = f.dtype(0.0)
                 if m >= dz and m < dz + 6:
-                    wz[m] = f.dtype(weights[a, q, 12 + m - dz])
+                    wz[m] = f.dtype(weights[a, 12 + m - dz, q])
             for dj in range(6):
-                wxy = wx * f.dtype(weights[a, q, 6 + dj])
+                wxy = wx * f.dtype(weights[a, 6 + dj, q])
                 for m in range(WINDOW_Z):
                     acc[dj, m] = acc[dj, m] + wxy * wz[m]
     if anchor >= 0:

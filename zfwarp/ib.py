@@ -184,7 +184,7 @@ class IBCoupling:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with ``sort``
         (of the same positions) from its weights, without evaluating the kernel again."""
         if sort is not None:
-            self.launches.launch(ibk.interpolate_sorted, (sort.count, 3),
+            self.launches.launch(ibk.interpolate_sorted, (3, sort.count),
                                  [sort.weights, sort.keys, sort.order, sort.bins, *velocity, out])
             return
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
@@ -195,7 +195,8 @@ class IBCoupling:
 class PointSort:
     """One position array's points in cell order (``CellSort.sort``): the sorted bins (``keys``, the
     first ``count`` entries), the point at each sorted place (``order``), the weights in their cells'
-    windows (3, count, 18) and, once a spreading has set them, F_a / h^3 in that order (3, count)."""
+    windows (3, 18, count: the points contiguous, so that a warp's stores coalesce) and, once a
+    spreading has set them, F_a / h^3 in that order (3, count)."""
 
     keys: wp.array
     order: wp.array
@@ -234,20 +235,20 @@ class CellSort:
         if (n, real) not in self._sorts:
             self._sorts[n, real] = PointSort(wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort: 2n
                                              wp.zeros(2 * n, dtype=wp.int32, device=self.device),
-                                             wp.zeros((3, n, 18), dtype=real, device=self.device),
+                                             wp.zeros((3, 18, n), dtype=real, device=self.device),
                                              wp.zeros((3, n), dtype=real, device=self.device), self.bins, n)
         sort = self._sorts[n, real]
         self.counts.zero_()
         self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, sort.keys, sort.order,
                                                  self.counts])
         wp.utils.radix_sort_pairs(sort.keys, sort.order, n, end_bit=self.sort_bits)
-        self.launches.launch(ibk.sorted_weights, (n, 3), [positions, sort.order, self.origin, self.inv_h,
+        self.launches.launch(ibk.sorted_weights, (3, n), [positions, sort.order, self.origin, self.inv_h,
                                                           self.kernel, sort.weights])
         return sort
 
     def set_values(self, sort: PointSort, forces: wp.array) -> None:
         """sort.values = F_a / h^3 of each point in cell order."""
-        self.launches.launch(ibk.sorted_values, (sort.count, 3),
+        self.launches.launch(ibk.sorted_values, (3, sort.count),
                              [forces, sort.order, self.inv_h * self.inv_h * self.inv_h, sort.values])
 
 
