@@ -122,7 +122,7 @@ def parse_section(cls, table: dict, file: str, section: str = ""):
     unknown = sorted(set(table) - set(fields))
     if unknown:
         known = ", ".join(sorted(fields))
-        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected one of: {known})")
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r} (expected one of: {known})")
     values = {}
     for name, field in fields.items():
         key_where = _where(file, section, name)
