@@ -1,17 +1,21 @@
 #!/usr/bin/env bash
-# The GPU measurements owed after the sixth session, most valuable first, for one window of at most
-# 600 s (each step stops by itself before the next would overrun). From the repository root of a
-# copy installed as in ../shared/tools/gpu/README.md (PYTHONPATH=/tmp/site, python3 -P):
+# GPU measurements in one window of at most 600 s, most valuable first (each step stops by itself
+# before the next would overrun). From the repository root of a copy installed as in
+# ../shared/tools/gpu/README.md (PYTHONPATH=/tmp/site, python3 -P):
 #
-#     bash benchmarks/gpu_window.sh OUT_DIR
+#     bash benchmarks/gpu_window.sh OUT_DIR [OUTLET_EVERY_STEPS]
 #
-# 1. spreading and interpolation, 600k points (bench --only ib): chunked after IB_5's one-core weights;
+# 1. spreading and interpolation, 600k points (bench --only ib);
 # 2. the coarse solid-cell scene's step, atomic against chunked spreading (step_profile);
-# 3. the fine scene's step, chunked (as shipped) against atomic: the momentum split, the shared sort;
-# 4. the coarse solid-cell scene's two cycles through simulate with the faster spreading (issue 6: 300 s).
-# The fine model is built in the background first (about 90 s on 16 cores).
+# 3. the fine scene's step, chunked (as shipped) against atomic;
+# 4. the coarse solid-cell scene's two cycles through simulate with the faster spreading, the outlet
+#    every OUTLET_EVERY_STEPS steps (default 10, as shipped; 1 measures the outlet's lag against the
+#    shipped scene's run on the same card: benchmarks/results/2026-12-13-h100-session7).
+# The fine model is built in the background first (35-90 s on 16 cores).
+# A call returns at most 8 files: the two-cycle run's summary and time series are copied last.
 set -u
-OUT=${1:?usage: bash benchmarks/gpu_window.sh OUT_DIR}
+OUT=${1:?usage: bash benchmarks/gpu_window.sh OUT_DIR [OUTLET_EVERY_STEPS]}
+OUTLET_EVERY=${2:-10}
 SCENES=/tmp/zfwarp_window_scenes
 mkdir -p "$OUT" "$SCENES"
 export PYTHONUNBUFFERED=1
@@ -22,7 +26,8 @@ with_spreading() { sed "/^spreading = /d; s/^delta = \"IB_5\"/delta = \"IB_5\"\n
 named() { sed "s/^name = \".*\"/name = \"$1\"/"; }
 prebuilt() { sed "s|^delta = \"IB_5\"|delta = \"IB_5\"\nmodel_file = \"$SCENES/fine/model.h5\"|"; }
 for s in atomic chunked; do
-  with_spreading $s < configs/zebrafish_coarse_mask.toml | named coarse_mask_$s > $SCENES/coarse_mask_$s.toml
+  with_spreading $s < configs/zebrafish_coarse_mask.toml | named coarse_mask_$s \
+    | sed "s/^update_every_steps = 10/update_every_steps = $OUTLET_EVERY/" > $SCENES/coarse_mask_$s.toml
   prebuilt < configs/zebrafish.toml | with_spreading $s | named fine_$s > $SCENES/fine_$s.toml
 done
 [ -f $SCENES/fine/model.h5 ] || (nice -n 10 python3 -P -m zfwarp.build_valve --config configs/zebrafish.toml \
@@ -59,10 +64,10 @@ if left 290; then
   timeout -s TERM $((590 - SECONDS)) python3 -P -m zfwarp.simulate --config $SCENES/coarse_mask_$BEST.toml \
     --device cuda --out $SCENES/coarse_two_cycles --no-pictures --overwrite > $SCENES/coarse.log 2>&1
   echo "simulate rc=$?"
-  mkdir -p "$OUT/coarse_mask_${BEST}_two_cycles"
-  cp $SCENES/coarse_two_cycles/summary.json $SCENES/coarse_two_cycles/timeseries.h5 \
-    "$OUT/coarse_mask_${BEST}_two_cycles/" 2>/dev/null
-  tr '\r' '\n' < $SCENES/coarse.log | grep -v "^\s*$" | grep -v "step/s" > "$OUT/coarse_mask_${BEST}_two_cycles/simulate_log.txt"
-  tail -n 22 "$OUT/coarse_mask_${BEST}_two_cycles/simulate_log.txt" | cut -c1-200
+  RUN=$SCENES/coarse_two_cycles
+  tr '\r' '\n' < $SCENES/coarse.log | grep -v "^\s*$" | grep -v "step/s" > $RUN/simulate_log.txt
+  tail -n 22 $RUN/simulate_log.txt | cut -c1-200
+  # one file for the run (a call returns at most 8)
+  tar -cf "$OUT/coarse_mask_${BEST}_k${OUTLET_EVERY}_two_cycles.tar" -C $RUN summary.json timeseries.h5 simulate_log.txt
 fi
 echo "t=$SECONDS s"

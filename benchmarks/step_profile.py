@@ -99,7 +99,7 @@ def main(argv=None) -> int:
         out["graph_cg_iterations_mean"] = iterations_since(before)
         block = sim.outlet_every_steps
         if block > 1:
-            while sim._block_steps:  # to a block's start
+            while sim.steps_into_block:  # to a block's start
                 sim.step()
             blocks = max(1, args.steps // block)
             before = len(poisson.iterations)

@@ -229,7 +229,7 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
                f"{float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
         block = sim.outlet_every_steps
         if graph and block > 1:
-            while sim._block_steps:  # to a block's start
+            while sim.steps_into_block:  # to a block's start
                 sim.step()
             record("fsi_step_block", timer(lambda: sim.advance(block), repeat) / block, None,
                    f"{scene.name}: the whole coupled step, a block of {block} steps one captured graph")

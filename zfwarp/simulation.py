@@ -197,6 +197,11 @@ class Simulation:
     def step_count(self) -> int:
         return self.fluid.state.step
 
+    @property
+    def steps_into_block(self) -> int:
+        """Steps since the outlet's last update (0 at the start of an outlet block)."""
+        return self._block_steps
+
     # -- the step ---------------------------------------------------------------------------------
     def step(self) -> StepRecord:
         """One step. With ``graph``, the device work of every step after the first (whose advection
