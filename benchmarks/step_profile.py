@@ -12,7 +12,8 @@ Numbers a step, after 20 steps from rest:
 - with an outlet block of K > 1 steps, ``block_step_ms`` and ``block_graph_ms``: the same through
   ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K;
 - ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
-  activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps.
+  activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps, from the state
+  the replays above left (a solve from rest takes fewer CG iterations than one in a running flow).
 Each comes with the mean CG iterations of its solves (``*_cg_iterations_mean``): the four run
 different steps, whose solves may take different numbers of iterations, so compare their times
 where these agree. The gap between step_ms and graph_ms is then the host's part: its read-backs
@@ -45,11 +46,12 @@ def wall_ms(fn, count: int, device: str) -> float:
     return 1e3 * (time.perf_counter() - t0) / count
 
 
-def kernel_table(scene, model, device: str, steps: int) -> list[dict]:
-    """The launched step's device activities, summed by name, per step, largest first."""
+def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[list[dict], float]:
+    """The launched step's device activities from ``state``, summed by name, per step, largest first;
+    and the mean CG iterations of those steps."""
     sim = Simulation(scene, device, model, graph=False)
-    for _ in range(20):
-        sim.step()
+    sim.load_state_dict(state)
+    before = len(sim.fluid.poisson.iterations)
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET | wp.TIMING_MEMCPY)
     for _ in range(steps):
         sim.step()
@@ -60,7 +62,8 @@ def kernel_table(scene, model, device: str, steps: int) -> list[dict]:
         count[r.name] += 1
     rows = [{"name": name, "ms_per_step": total[name] / steps, "calls_per_step": count[name] / steps}
             for name in total]
-    return sorted(rows, key=lambda row: -row["ms_per_step"])
+    sim.fluid.poisson.finish()
+    return sorted(rows, key=lambda row: -row["ms_per_step"]), float(np.mean(sim.fluid.poisson.iterations[before:]))
 
 
 def main(argv=None) -> int:
@@ -110,8 +113,9 @@ def main(argv=None) -> int:
                                             args.device) / block
             out["block_graph_cg_iterations_mean"] = iterations_since(before)
     if wp.get_device(args.device).is_cuda:
-        rows = kernel_table(scene, model, args.device, max(1, args.steps // 10))
+        rows, iterations = kernel_table(scene, model, args.device, max(1, args.steps // 10), sim.state_dict())
         out["kernels"] = rows
+        out["kernels_cg_iterations_mean"] = iterations
         out["kernels_ms_per_step"] = sum(r["ms_per_step"] for r in rows)
         out["launches_per_step"] = sum(r["calls_per_step"] for r in rows)
     text = json.dumps(out, indent=1)

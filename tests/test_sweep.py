@@ -9,6 +9,7 @@ import pytest
 from test_valve_command import one_line_error
 
 from zfwarp.calibrate import Evaluations, calibrate
+from zfwarp.cluster import SerialClient, as_completed, check_resources
 from zfwarp.config import read_toml
 from zfwarp.errors import ConfigError
 from zfwarp.sweep import run_sweep
@@ -75,6 +76,46 @@ def test_tiny_sweep_records_the_failure_matches_direct_builds_and_skips_done_poi
     assert (again["done_before"], again["ran"], again["failed"]) == (2, 1, 1)
     assert {h: (out / "points" / h / "result.json").stat().st_mtime_ns for h in done} == done
     assert list(csv.DictReader((out / "results.csv").open()))[:2] == table[:2]
+
+
+def test_serial_client_runs_the_sweep_in_this_process_in_order(tmp_path):
+    """``--serial`` (no Dask): the same points as direct builds, the failure recorded, one after another."""
+    sweep, out = load_sweep(sweep_file(tmp_path)), tmp_path / "out"
+    summary = run_sweep(sweep, out, SerialClient(), progress=False)
+    assert (summary["points"], summary["ran"], summary["failed"], summary["workers"]) == (3, 3, 1, 1)
+    table = list(csv.DictReader((out / "results.csv").open()))
+    assert [row["status"] for row in table] == ["ok", "ok", "failed"]
+    for row in table[:2]:
+        direct = build_valve(ValveConfig(n_circumferential=N, alpha_dyn=float(row["valve.alpha_dyn"])),
+                             TubeConfig()).summary
+        for key in COMPARED:
+            assert float(row[key]) == pytest.approx(direct[key], rel=1e-12), key
+    records = sorted((json.loads(p.read_text()) for p in (out / "points").glob("*/result.json")),
+                     key=lambda r: r["started_s"])
+    assert {r["worker"] for r in records} == {"this process"}
+    assert all(a["finished_s"] <= b["started_s"] for a, b in zip(records, records[1:]))
+
+
+def test_serial_futures_run_once_when_asked_and_keep_their_error():
+    calls = []
+
+    def task(x):
+        calls.append(x)
+        if x < 0:
+            raise ValueError(f"negative {x}")
+        return 2 * x
+
+    client = SerialClient()
+    futures = [client.submit(task, x, key=f"k{x}", pure=False, resources={"GPU": 1}) for x in (3, -1, 5)]
+    assert calls == []  # deferred until asked for
+    assert list(as_completed(futures)) == futures  # the submitted order
+    assert futures[2].result() == 10 and futures[0].result() == 6 and futures[0].result() == 6
+    with pytest.raises(ValueError, match="negative -1"):
+        futures[1].result()
+    with pytest.raises(ValueError, match="negative -1"):
+        futures[1].result()
+    assert calls == [5, 3, -1]  # each ran once
+    check_resources(client, {"GPU": 1})  # in-process tasks take what the process has: no error
 
 
 def test_a_different_sweep_does_not_write_into_another_sweeps_results(tmp_path, client):

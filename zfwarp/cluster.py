@@ -1,10 +1,12 @@
 """The Dask cluster that sweeps and calibrations run on (docs/sweeps.md).
 
-Three ways, chosen on the command line: an existing scheduler (``--scheduler ADDRESS``: a
+Four ways, chosen on the command line: an existing scheduler (``--scheduler ADDRESS``: a
 ``dask scheduler`` started by hand, or a dask-jobqueue cluster on SLURM/PBS); one local worker per
-GPU (``--gpus N``); or, by default, a LocalCluster of single-threaded worker processes, one per
-core. Every worker runs one task at a time: a valve build is single-threaded SuperLU and a run
-owns its device, so more threads per worker would only make tasks wait for each other's cores.
+GPU (``--gpus N``); no cluster (``--serial``: the tasks one after another in this process, for a
+machine without Dask, such as a bare GPU node); or, by default, a LocalCluster of single-threaded
+worker processes, one per core. Every worker runs one task at a time: a valve build is
+single-threaded SuperLU and a run owns its device, so more threads per worker would only make tasks
+wait for each other's cores.
 """
 
 from __future__ import annotations
@@ -36,11 +38,55 @@ def gpu_cluster(gpus: int):
     return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.ERROR)
 
 
+class SerialFuture:
+    """A task of ``SerialClient``: run when its result is first asked for, in this process."""
+
+    def __init__(self, fn, args, kwargs):
+        self._call = (fn, args, kwargs)
+        self._outcome = None
+
+    def result(self):
+        if self._outcome is None:
+            fn, args, kwargs = self._call
+            try:
+                self._outcome = (True, fn(*args, **kwargs))
+            except Exception as err:  # noqa: BLE001 - kept and raised to the caller, as a Dask future does
+                self._outcome = (False, err)
+        ok, value = self._outcome
+        if not ok:
+            raise value
+        return value
+
+
+class SerialClient:
+    """What the commands use of a Dask Client, without Dask: ``submit`` defers the call, the tasks run
+    one after another as ``as_completed`` hands them out (in the order submitted)."""
+
+    SCHEDULING = ("key", "pure", "resources", "retries", "workers", "priority")
+
+    def submit(self, fn, *args, **kwargs) -> SerialFuture:
+        return SerialFuture(fn, args, {k: v for k, v in kwargs.items() if k not in self.SCHEDULING})
+
+    def scheduler_info(self) -> dict:
+        return {"workers": {"this process": {"resources": {}}}}
+
+
+def as_completed(futures):
+    """Dask's ``as_completed`` for its futures; the submitted order for ``SerialClient``'s."""
+    futures = list(futures)
+    if all(isinstance(f, SerialFuture) for f in futures):
+        return iter(futures)
+    from distributed import as_completed as dask_as_completed
+    return dask_as_completed(futures)
+
+
 def add_arguments(parser) -> None:
     group = parser.add_argument_group("where the tasks run (default: a LocalCluster, one worker per core)")
     group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     group.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
     group.add_argument("--gpus", type=int, help="a local cluster of one worker per GPU (resource GPU = 1 each)")
+    group.add_argument("--serial", action="store_true",
+                       help="no Dask: the tasks one after another in this process (on the default device)")
 
 
 @contextlib.contextmanager
@@ -49,14 +95,17 @@ def client_for(args):
 
     Yields (client, a few words saying what it is).
     """
-    from distributed import Client
     for name in ("workers", "gpus"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise ConfigError(f"--{name} {value}: expected a positive number")
-    chosen = [f"--{name}" for name in ("scheduler", "workers", "gpus") if getattr(args, name)]
+    chosen = [f"--{name}" for name in ("scheduler", "workers", "gpus", "serial") if getattr(args, name)]
     if len(chosen) > 1:
-        raise ConfigError(f"{' and '.join(chosen)}: expected at most one of --scheduler, --workers, --gpus")
+        raise ConfigError(f"{' and '.join(chosen)}: expected at most one of --scheduler, --workers, --gpus, --serial")
+    if args.serial:
+        yield SerialClient(), "this process, one task after another"
+        return
+    from distributed import Client
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout="10s")
@@ -72,7 +121,10 @@ def client_for(args):
 
 
 def check_resources(client, resources: dict) -> None:
-    """Tasks that ask for a resource no worker offers would wait forever: say so instead."""
+    """Tasks that ask for a resource no worker offers would wait forever: say so instead (in-process
+    tasks take what the process has)."""
+    if isinstance(client, SerialClient):
+        return
     offered = [w.get("resources", {}) for w in client.scheduler_info()["workers"].values()]
     for name, amount in resources.items():
         if not any(r.get(name, 0) >= amount for r in offered):

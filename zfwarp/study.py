@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from .cli import run
-from .cluster import add_arguments, client_for
+from .cluster import add_arguments, as_completed, client_for
 from .errors import ConfigError
 from .study_spec import load_study
 
@@ -87,7 +87,6 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
         futures[client.submit(run_simulate, tomli_w.dumps(v.point.table), v.point.hash, str(point_dir),
                               study.device, key=f"study-{v.label}-{time.time_ns()}", pure=False)] = v.label
     if futures:
-        from distributed import as_completed
         for future in as_completed(futures):
             label = futures[future]
             try:
@@ -305,7 +304,6 @@ def run_stability(study, out: Path, client, chart_only: bool = False) -> list[di
             futures[client.submit(bisect_point, p.table, p.label, search, str(point_dir), study.device,
                                   key=f"stability-{p.label}-{time.time_ns()}", pure=False)] = p
     if futures:
-        from distributed import as_completed
         for future in as_completed(futures):
             p = futures[future]
             try:

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from .cli import run
-from .cluster import add_arguments, check_resources, client_for
+from .cluster import add_arguments, as_completed, check_resources, client_for
 from .errors import ConfigError
 from .output import write_json
 from .sweep_results import rows, write_chart, write_table, write_waveforms
@@ -82,7 +82,6 @@ def run_points(client, command: str, points, points_dir: Path, *, device: str = 
     points_dir/<hash>/result.json as soon as it arrives, so an interrupted sweep loses no finished point.
     """
     import tomli_w
-    from distributed import as_completed
 
     records = {p.hash: r for p in points if (r := _done(points_dir / p.hash)) is not None}
     reused = len(records)

@@ -50,9 +50,17 @@ def one_line(err: BaseException) -> str:
     return text if isinstance(err, ZfwarpError) else f"{type(err).__name__}: {text}"
 
 
+def _worker_address() -> str:
+    """The Dask worker running this task, or "this process" (``--serial``: no Dask worker)."""
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return "this process"
+
+
 def run_point(command: str, scene, scene_toml: str, point_dir: str, device: str = "cpu") -> dict:
     """Run one point; returns its record: status, metrics or error, worker and timing."""
-    from distributed import get_worker
     point_dir = Path(point_dir)
     point_dir.mkdir(parents=True, exist_ok=True)
     (point_dir / "scene.toml").write_text(scene_toml)
@@ -61,6 +69,6 @@ def run_point(command: str, scene, scene_toml: str, point_dir: str, device: str 
         record = {"status": "ok", "metrics": RUNNERS[command](scene, point_dir, device), "error": ""}
     except Exception as err:  # noqa: BLE001 - any failure of a point is recorded, never raised
         record = {"status": "failed", "metrics": {}, "error": one_line(err)}
-    record.update({"worker": get_worker().address, "pid": os.getpid(), "started_s": started,
+    record.update({"worker": _worker_address(), "pid": os.getpid(), "started_s": started,
                    "finished_s": time.time(), "wall_s": round(time.time() - started, 3)})
     return record
