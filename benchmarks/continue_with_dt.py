@@ -33,15 +33,20 @@ def main() -> int:
     parser.add_argument("--every", type=int, default=250)
     parser.add_argument("--max-speed", type=float, default=500.0, help="cm/s")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--viscosity-poise", type=float,
+                        help="a probe of the explicit viscous term's part in the limit: the same state with another mu")
     args = parser.parse_args()
     scene = load_scene(args.config)
     saved = read_checkpoint(args.checkpoint)
     if saved.scene_hash != scene.hash:
         sys.exit(f"{args.checkpoint} is a checkpoint of scene {saved.scene_hash}, not of {args.config} ({scene.hash})")
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_s=args.dt))
+    if args.viscosity_poise is not None:
+        scene = dataclasses.replace(scene, fluid=dataclasses.replace(scene.fluid, viscosity_poise=args.viscosity_poise))
     sim = Simulation(scene, args.device, load_h5(args.checkpoint.parent / "model.h5"), graph=False)
     sim.load_state_dict({**saved.arrays, **saved.scalars})
-    print(f"from t = {sim.time_s:.6f} s with dt = {args.dt:g} s to {args.until:g} s")
+    print(f"from t = {sim.time_s:.6f} s with dt = {args.dt:g} s to {args.until:g} s, viscosity "
+          f"{scene.fluid.viscosity_poise:g} P")
     steps = 0
     try:
         while sim.time_s < args.until:

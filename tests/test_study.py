@@ -174,11 +174,16 @@ def test_write_scenes_then_a_run_by_hand_is_read_back(tmp_path, capsys):
 
 
 def test_stability_chart_renders(tmp_path):
+    other = tmp_path / "other_study"  # another study's results, drawn in the map (``also``)
+    other.mkdir()
+    (other / "study.json").write_text(json.dumps({"kind": "stability", "rows": [
+        {"label": "h10", "value": 1.0, "h_um": 10.0, "stable_dt_s": 2e-6, "unstable_dt_s": 2.2e-6}]}))
     path = tmp_path / "st.toml"
-    path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\n[set]\n'
+    path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\nalso = ["other_study"]\n[set]\n'
                     '"inlet.phase_offset_s" = 0.12\n[dt]\nlow_s = 4e-6\nhigh_s = 1.6e-5\n'
                     '[[points]]\nvalue = 1.0\n[[points]]\nvalue = 2.0\nscale = { "valve.alpha_dyn" = 2.0 }\n')
     spec = load_study(path)
+    assert spec.also == (other,)
     assert spec.points[1].table["valve"]["alpha_dyn"] == pytest.approx(2 * 4.13663e5)
     rows = [{"label": "1", "value": 1.0, "h_um": 20.0, "stable_dt_s": 8e-6, "unstable_dt_s": 1e-5},
             {"label": "2", "value": 2.0, "h_um": 20.0, "stable_dt_s": 5e-6, "unstable_dt_s": 6e-6}]
@@ -194,6 +199,8 @@ def test_stability_chart_renders(tmp_path):
     ('scene = "{scene}"\nreference = "a"\nwindow_s = [0.2, 0.1]\n[variants.a]\n', ("window_s",)),
     (('kind = "stability"\nscene = "{scene}"\nwindow_s = [0.1, 0.2]\n[dt]\nlow_s = 2e-6\nhigh_s = 1e-6\n'
       '[[points]]\nvalue = 1\n'), ("high_s",)),
+    (('kind = "stability"\nscene = "{scene}"\nwindow_s = [0.1, 0.2]\nalso = ["nowhere"]\n[dt]\nlow_s = 1e-6\n'
+      'high_s = 2e-6\n[[points]]\nvalue = 1\n'), ("also", "'nowhere'", "no stability study's results")),
 ])
 def test_bad_study_files(tmp_path, capsys, text, words):
     path = tmp_path / "bad.toml"

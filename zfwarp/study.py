@@ -362,15 +362,22 @@ def stability_chart(path: Path, study, rows: list[dict]) -> None:
     left.set_title("largest stable dt (bisection bracket)", fontsize=10)
     left.legend(fontsize=8)
     left.grid(True, which="both", alpha=0.3)
-    ones = [r for r in rows if r["value"] == 1.0 and r["stable_dt_s"]]
-    right.plot([r["h_um"] for r in ones], [r["stable_dt_s"] for r in ones], "o", ms=9,
-               label=f"measured, {study.axis} = 1 (this study)")
-    for r in ones:
-        if r["unstable_dt_s"]:
-            right.plot([r["h_um"]] * 2, [r["stable_dt_s"], r["unstable_dt_s"]], color="grey", lw=4, alpha=0.3)
-    right.plot(*zip(*PAPER_DT), "s", color="k", ms=9, label="the paper's scenes (stable)")
+    right.plot(*zip(*PAPER_DT), "s", mfc="none", mec="k", mew=1.5, ms=13, label="the paper's scenes (stable)")
     for h, dt in PAPER_DT:
-        right.annotate(f"paper {dt:.0e} s at {h:g} um", (h, dt), textcoords="offset points", xytext=(6, -4), fontsize=8)
+        right.annotate(f"paper {dt:.0e} s at {h:g} um", (h, dt), textcoords="offset points", xytext=(9, -4), fontsize=8)
+    ones = [r for r in rows if r["value"] == 1.0 and r["stable_dt_s"]]
+    drawn = [(f"this study ({Path(study.source).name})", ones)] + [
+        (f"{d.name}", [r for r in json.loads((d / MARKER).read_text())["rows"]
+                       if r.get("value") == 1.0 and r.get("stable_dt_s")]) for d in study.also]
+    for (name, group), marker in zip(drawn, "oD^v<>"):
+        if not group:
+            continue
+        right.plot([r["h_um"] for r in group], [r["stable_dt_s"] for r in group], marker, ms=7,
+                   label=f"largest stable dt, {study.axis} = 1: {name}")
+        for r in group:
+            if r.get("unstable_dt_s"):
+                right.plot([r["h_um"]] * 2, [r["stable_dt_s"], r["unstable_dt_s"]], color="grey", lw=4, alpha=0.3)
+    ones = [r for _, group in drawn for r in group]
     hs = [2.5, 40.0]
     for r in ones[:1]:  # dt ~ h^2 and dt ~ h through the measured point: the two scalings a reader checks
         for power, style in ((2, ":"), (1, "-.")):
@@ -382,10 +389,13 @@ def stability_chart(path: Path, study, rows: list[dict]) -> None:
                    label="explicit viscous limit h^2 / (6 nu)")
     right.set_xscale("log")
     right.set_yscale("log")
-    from matplotlib.ticker import ScalarFormatter
-    for axis in (left.xaxis, right.xaxis):
-        axis.set_major_formatter(ScalarFormatter())
-        axis.set_minor_formatter(ScalarFormatter())
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    values = sorted({r["value"] for r in rows})
+    left.set_xticks(values)  # the swept values themselves: a log axis labels every minor tick otherwise
+    left.xaxis.set_major_formatter(ScalarFormatter())
+    left.xaxis.set_minor_formatter(NullFormatter())
+    right.xaxis.set_major_formatter(ScalarFormatter())
+    right.xaxis.set_minor_formatter(ScalarFormatter())
     right.set_xlabel("grid spacing h (um)")
     right.set_ylabel("dt (s)")
     right.set_title("largest stable dt against h", fontsize=10)

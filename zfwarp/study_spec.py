@@ -32,6 +32,7 @@ window without an instability (exit code 3), by bisection in log(dt)::
     value = 2.0
     scale = { "valve.alpha_dyn" = 2.0 }            # multiplies the base scene's value
     set = { "grid.h_cm" = 0.001 }                  # puts a value in
+    also = ["../stability_cpu"]                     # other studies' results, drawn in the map too
 
 Every variant and point is the base scene with its values put in, parsed and checked like a scene
 file before anything runs. Each run's [time] end_time_s is set from the window, and its [output]
@@ -41,6 +42,7 @@ writes no fluid snapshots, checkpoints or pictures (the study reads summary.json
 from __future__ import annotations
 
 import copy
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -53,7 +55,7 @@ from .sweep_spec import Point, _flatten, key_type, make_point, put
 KINDS = ("accuracy", "stability")
 _TOP = {"accuracy": {"kind", "scene", "description", "reference", "window_s", "device", "set", "variants", "runs",
                      "time_margin", "error_margin", "baseline"},
-        "stability": {"kind", "scene", "description", "window_s", "device", "set", "axis", "dt", "points"}}
+        "stability": {"kind", "scene", "description", "window_s", "device", "set", "axis", "dt", "points", "also"}}
 _DT_KEYS = {"low_s", "high_s", "ratio", "max_runs", "check_low", "check_high"}
 _POINT_KEYS = {"value", "label", "scale", "set"}
 LABEL = re.compile(r"^[A-Za-z0-9_.+-]+$")
@@ -102,6 +104,7 @@ class Study:
     axis: str = ""
     dt: DtSearch | None = None
     points: tuple[StabilityPoint, ...] = ()
+    also: tuple[Path, ...] = ()       # other stability studies' result directories, drawn beside this one's
     base_table: dict = field(default_factory=dict)
 
 
@@ -187,7 +190,8 @@ def load_study(path: str | Path, add_runs: tuple[str, ...] = ()) -> Study:
               "window_s": window, "device": device, "phase_offset_s": offset, "base_table": base}
     if kind == "stability":
         return Study(**common, axis=_string(table, "axis", where, "point"), dt=_dt(table.get("dt"), where),
-                     points=_stability_points(table.get("points"), base, where))
+                     points=_stability_points(table.get("points"), base, where),
+                     also=_also(table.get("also", []), path))
     return _accuracy(table, base, path, add_runs, common)
 
 
@@ -298,6 +302,21 @@ def _stability_points(points, base: dict, where: str) -> tuple[StabilityPoint, .
         label = _label(spec.get("label", f"{value:g}"), at)
         point = make_point(base, values, n, at)  # checked now, with the base dt
         out.append(StabilityPoint(label, float(value), point.table))
+    return tuple(out)
+
+
+def _also(dirs, path: Path) -> tuple[Path, ...]:
+    """``also = ["DIR", ...]``: result directories of other stability studies (relative to the study
+    file), whose measured points the map shows beside this study's (their own search and scene)."""
+    where = f"{path} also"
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        raise ConfigError(f"{where} = {dirs!r}: expected a list of result directories")
+    out = []
+    for d in dirs:
+        found = path.parent / d / "study.json"
+        if not found.is_file() or "rows" not in json.loads(found.read_text()):
+            raise ConfigError(f"{where}: {d!r} holds no stability study's results (no {found} with rows)")
+        out.append(path.parent / d)
     return tuple(out)
 
 
