@@ -300,6 +300,32 @@ def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), 
     values[a, q] = type(values[a, q])(d(forces[order[q]][a]) * inv_h3)
 
 
+@wp.func
+def window_sums(weights: wp.array3d(dtype=Any), a: int, q: int, key: int, bins: wp.vec3i,
+                f: wp.array3d(dtype=Any), g: wp.array3d(dtype=Any)):
+    """sum_x f(x) delta_h(x - X_q) h^3 and the same of g, from the point's stored weights: the sums
+    of ``interpolate``, in its order, without kernel evaluations (one pass over the window for two
+    fields: the loop, the weights and the index arithmetic are paid once)."""
+    total_f = f.dtype(0.0)
+    total_g = g.dtype(0.0)
+    if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
+        # the window's first face along each axis; the loops run over its faces in the grid (bounds
+        # known at run time, so that the compiler does not unroll 216 loads into registers)
+        corner = window_corner(key, bins)
+        for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
+            wx = d(weights[a, i - corner[0], q])
+            if wx != d(0.0):
+                for j in range(wp.max(corner[1], 0), wp.min(corner[1] + 6, f.shape[1])):
+                    wxy = wx * d(weights[a, 6 + j - corner[1], q])
+                    if wxy != d(0.0):
+                        for k in range(wp.max(corner[2], 0), wp.min(corner[2] + 6, f.shape[2])):
+                            wz = d(weights[a, 12 + k - corner[2], q])
+                            if wz != d(0.0):
+                                total_f = total_f + f[i, j, k] * f.dtype(wxy * wz)
+                                total_g = total_g + g[i, j, k] * g.dtype(wxy * wz)
+    return total_f, total_g
+
+
 @wp.kernel
 def interpolate_sorted(
     weights: wp.array3d(dtype=Any),
@@ -315,23 +341,31 @@ def interpolate_sorted(
     spreading): the same sums in the same order, no kernel evaluations; one thread per (a, q)."""
     a, q = wp.tid()
     f = component(a, u, v, w)
-    total = f.dtype(0.0)
-    key = keys[q]
-    if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
-        # the window's first face along each axis; the loops run over its faces in the grid (bounds
-        # known at run time, so that the compiler does not unroll 216 loads into registers)
-        corner = window_corner(key, bins)
-        for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
-            wx = d(weights[a, i - corner[0], q])
-            if wx != d(0.0):
-                for j in range(wp.max(corner[1], 0), wp.min(corner[1] + 6, f.shape[1])):
-                    wxy = wx * d(weights[a, 6 + j - corner[1], q])
-                    if wxy != d(0.0):
-                        for k in range(wp.max(corner[2], 0), wp.min(corner[2] + 6, f.shape[2])):
-                            wz = d(weights[a, 12 + k - corner[2], q])
-                            if wz != d(0.0):
-                                total = total + f[i, j, k] * f.dtype(wxy * wz)
+    total, _same = window_sums(weights, a, q, keys[q], bins, f, f)
     out[order[q]][a] = total
+
+
+@wp.kernel
+def interpolate_sorted_pair(
+    weights: wp.array3d(dtype=Any),
+    keys: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    bins: wp.vec3i,
+    u0: wp.array3d(dtype=Any),
+    v0: wp.array3d(dtype=Any),
+    w0: wp.array3d(dtype=Any),
+    u1: wp.array3d(dtype=Any),
+    v1: wp.array3d(dtype=Any),
+    w1: wp.array3d(dtype=Any),
+    out0: wp.array(dtype=Any),
+    out1: wp.array(dtype=Any),
+):
+    """``interpolate_sorted`` of two velocity fields at once (the midpoint rule's u^n and u^{n+1} at
+    X^{n+1/2}): each sum bit for bit that of its own call."""
+    a, q = wp.tid()
+    total0, total1 = window_sums(weights, a, q, keys[q], bins, component(a, u0, v0, w0), component(a, u1, v1, w1))
+    out0[order[q]][a] = total0
+    out1[order[q]][a] = total1
 
 
 @wp.func
@@ -594,6 +628,9 @@ def _vector_overloads():
         wp.overload(interpolate_sorted, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.array(dtype=wp.int32),
                                          wp.vec3i, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
                                          wp.array3d(dtype=scalar), wp.array(dtype=vec)])
+        wp.overload(interpolate_sorted_pair, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32),
+                                              wp.array(dtype=wp.int32), wp.vec3i, *[wp.array3d(dtype=scalar)] * 6,
+                                              wp.array(dtype=vec), wp.array(dtype=vec)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

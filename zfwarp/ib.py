@@ -190,6 +190,12 @@ class IBCoupling:
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
+    def interpolate_pair(self, sort: "PointSort", velocity_a, velocity_b, out_a: wp.array, out_b: wp.array) -> None:
+        """``interpolate`` of two velocity fields at the sorted points in one pass over their windows:
+        out_a and out_b bit for bit those of two calls with ``sort``."""
+        self.launches.launch(ibk.interpolate_sorted_pair, (3, sort.count),
+                             [sort.weights, sort.keys, sort.order, sort.bins, *velocity_a, *velocity_b, out_a, out_b])
+
 
 @dataclass(frozen=True)
 class PointSort:
@@ -328,6 +334,11 @@ class IBIntegrator:
         self._half = structure.new_points()
         self._u_old = structure.new_points()
         self._u_new = structure.new_points()
+        # with a sorted spreading, the midpoint rule's two interpolations at X^{n+1/2} run as one pass
+        # after the fluid step, which needs u^n kept (3 face arrays: ~0.03 ms a copy on the fine grid
+        # against one of the two interpolations, 0.5 ms on an H100)
+        self._velocity_old = (tuple(wp.empty_like(q) for q in fluid.state.velocity)
+                              if scheme == "midpoint" and coupling.sorted_spreading is not None else None)
         self.time_s = 0.0
 
     @property
@@ -357,11 +368,18 @@ class IBIntegrator:
         else:
             where = x
         sort = c.sort(where) if s.n_points else None  # for a sorted spreading: its weights serve J too
-        if self.scheme == "midpoint":
-            c.interpolate(where, velocity, self._u_old, sort)
+        paired = self.scheme == "midpoint" and sort is not None
+        if paired:
+            for kept, q in zip(self._velocity_old, velocity):
+                wp.copy(kept, q)
+        elif self.scheme == "midpoint":
+            c.interpolate(where, velocity, self._u_old)
         c.spread(where, s.compute_forces(where), fluid.state.force, sort)
         fluid.enqueue_step(dt_s)
-        c.interpolate(where, velocity, self._u_new, sort)
+        if paired:
+            c.interpolate_pair(sort, self._velocity_old, velocity, self._u_old, self._u_new)
+        else:
+            c.interpolate(where, velocity, self._u_new, sort)
         if self.scheme == "midpoint":
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
             s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
