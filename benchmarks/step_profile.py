@@ -14,6 +14,9 @@ Numbers a step, after 20 steps from rest:
 - ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
   activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps, from the state
   the replays above left (a solve from rest takes fewer CG iterations than one in a running flow).
+  On CUDA the solve's blocks of ``check_every`` iterations are captured graphs themselves, whose
+  kernels the activity timing does not list: the table holds a solve's first iteration, and
+  graph_ms less the table's sum is the rest of the solve and the gaps between kernels.
 Each comes with the mean CG iterations of its solves (``*_cg_iterations_mean``): the four run
 different steps, whose solves may take different numbers of iterations, so compare their times
 where these agree. The gap between step_ms and graph_ms is then the host's part: its read-backs
