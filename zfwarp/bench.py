@@ -4,7 +4,8 @@
                            [--repeat N] [--json FILE] [--only ib] [--points N,N]
 
 Times, after warm-up: a device-to-device copy (the measured bandwidth every other line is compared
-with), one CG iteration, one full pressure solve, and one fluid step, on the paper's fine grid
+with), one CG iteration, one full pressure solve, one fluid step and its other phases (the momentum
+predictor, the Poisson right-hand side, the projection), on the paper's fine grid
 (104 x 104 x 256) on CUDA and a 32 x 32 x 64 grid on the CPU by default. For each: milliseconds,
 the bytes it must move at the least, the effective bandwidth (bytes / time) and its fraction of the
 copy bandwidth. Then the immersed-boundary rows: forces, spreading (atomic, chunked, gather) and
@@ -484,10 +485,20 @@ def main(argv=None) -> int:
     ms = timer(lambda: solver.step(dt, p_in, 0.0), repeat)
     step_iterations = float(np.mean(poisson.iterations[before:]))
     face = sum(int(np.prod(solver.grid.face_shape(a))) for a in range(3))
-    # predictor: per component read q, two transverse fields, force, damping, adv_prev; write adv_prev, q*
-    # rhs: read u*, v*, w*, write rhs; projection: read q*, p, write q
-    step_bytes = (8 * face + 4 * n_cells + 2 * face + n_cells + step_iterations * 11 * n_cells) * word
+    # the least each phase must move: the predictor reads, per component, q, two transverse fields,
+    # force, damping and adv_prev and writes adv_prev and q*; the right-hand side reads u*, v*, w*
+    # and writes rhs; the projection reads q* and p and writes q
+    phase_bytes = {"predictor": 8 * face * word, "pressure_rhs": (face + n_cells) * word,
+                   "projection": (2 * face + n_cells) * word}
+    step_bytes = sum(phase_bytes.values()) + step_iterations * 11 * n_cells * word
     record("fluid_step", ms, step_bytes, f"duct with disc lumens and damping; {step_iterations:.1f} CG iterations")
+    phases = {"predictor": solver.enqueue_predictor, "pressure_rhs": solver.enqueue_pressure_rhs,
+              "projection": solver.enqueue_projection}
+    what = {"predictor": "the momentum kernels of the 3 components (interior and ghost faces): AB2 advection, "
+            "explicit viscosity, force, damping", "pressure_rhs": "div u* and the lumen pressures",
+            "projection": "u = u* - (dt / rho) G p, 3 components"}
+    for name, enqueue in phases.items():
+        record(name, timer(lambda: enqueue(dt), repeat), phase_bytes[name], what[name])
     # the same steps with the multigrid-preconditioned CG (bytes: its iterations at 19 passes, _bench_pressure)
     mg_scene = dataclasses.replace(scene, pressure_solver=dataclasses.replace(scene.pressure_solver,
                                                                                preconditioner="multigrid"))

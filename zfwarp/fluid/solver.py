@@ -167,6 +167,14 @@ class FluidSolver:
         """The device work of a step, with the lumen pressures already set: no host synchronisation
         and no change to host state, so that it can be captured once and replayed (with
         ``account_step`` after each replay). The step count only chooses the advection weights."""
+        self.enqueue_predictor(dt_s)
+        self.enqueue_pressure_rhs(dt_s)
+        self.poisson.enqueue()
+        self.enqueue_projection(dt_s)
+
+    # the step's phases, each on its own for the benchmarks (zfwarp.bench); a step runs them in order
+    def enqueue_predictor(self, dt_s: float) -> None:
+        """u* (step 1 of the module's docstring): the three components' momentum kernels."""
         r = self.real
         if not self.advection:
             weights = (0.0, 0.0)
@@ -179,11 +187,16 @@ class FluidSolver:
             cmd.set_param_by_name("adv_old_weight", r(weights[1]))
             cmd.set_param_by_name("dt", r(dt_s))
             cmd.launch()
-        self._rhs.set_param_by_name("div_scale", r(self.rho * self.grid.h_cm / dt_s))
+
+    def enqueue_pressure_rhs(self, dt_s: float) -> None:
+        """The Poisson right-hand side from div u* and the lumen pressures (step 2, before the solve)."""
+        self._rhs.set_param_by_name("div_scale", self.real(self.rho * self.grid.h_cm / dt_s))
         self._rhs.launch()
-        self.poisson.enqueue()
+
+    def enqueue_projection(self, dt_s: float) -> None:
+        """u = u* - (dt / rho) G p (step 3)."""
         for cmd in self._project:
-            cmd.set_param_by_name("grad_scale", r(dt_s / (self.rho * self.grid.h_cm)))
+            cmd.set_param_by_name("grad_scale", self.real(dt_s / (self.rho * self.grid.h_cm)))
             cmd.launch()
 
     def account_step(self, dt_s: float) -> None:
