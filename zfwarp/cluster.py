@@ -86,7 +86,7 @@ def add_arguments(parser) -> None:
     group.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
     group.add_argument("--gpus", type=int, help="a local cluster of one worker per GPU (resource GPU = 1 each)")
     group.add_argument("--serial", action="store_true",
-                       help="no Dask: the tasks one after another in this process (on the default device)")
+                       help="no Dask: the tasks one after another in this process (where Dask is not installed)")
 
 
 @contextlib.contextmanager

@@ -335,8 +335,8 @@ class IBIntegrator:
         self._u_old = structure.new_points()
         self._u_new = structure.new_points()
         # with a sorted spreading, the midpoint rule's two interpolations at X^{n+1/2} run as one pass
-        # after the fluid step, which needs u^n kept (3 face arrays: ~0.03 ms a copy on the fine grid
-        # against one of the two interpolations, 0.5 ms on an H100)
+        # after the fluid step, which needs u^n kept (3 face arrays; on an H100's fine step the pass
+        # takes 0.90 ms against 1.02 for the two calls, docs/performance.md entry 19)
         self._velocity_old = (tuple(wp.empty_like(q) for q in fluid.state.velocity)
                               if scheme == "midpoint" and coupling.sorted_spreading is not None else None)
         self.time_s = 0.0
