@@ -17,7 +17,9 @@
 # 3. the float64 CPU/GPU agreement runs (atomic as the agreement scene, and chunked spreading);
 # 4. with time left and a STABILITY_STUDY file, that stability study's points in this process
 #    (`--serial`), packed into OUT_DIR/stability_points.tar.
-# The fine model is built in the background first (35-90 s on 16 cores).
+# The fine model is built in the background first (35-90 s on 16 cores). The stability stage needs
+# tomli_w (the study writes each trial's scene with it), which the GPU machine lacks: carry its
+# package directory (python -c "import tomli_w; print(tomli_w.__file__)") and copy it into /tmp/site.
 set -u
 OUT=${1:?usage: bash benchmarks/gpu_study_window.sh OUT_DIR [STAGES] [STABILITY_STUDY]}
 STAGES=" $(echo "${2:-closing profile agreement stability}" | tr ',' ' ') "
@@ -78,7 +80,9 @@ for s in atomic chunked; do
 done
 echo "t=$SECONDS s"
 
-if stage stability && [ -n "$STABILITY" ] && left 450; then
+if stage stability && [ -n "$STABILITY" ] && ! python3 -c "import tomli_w" 2> /dev/null; then
+  echo "stability stage skipped: tomli_w is not importable (see the header)"
+elif stage stability && [ -n "$STABILITY" ] && left 450; then
   timeout -s TERM $((590 - SECONDS)) python3 -P -m zfwarp.study "$STABILITY" --serial --out $RUNS/stability_gpu 2>&1 \
     | grep -v Warn | tail -8
   tar -cf "$OUT/stability_points.tar" --exclude='fields*.h5' --exclude='checkpoint_*' -C $RUNS stability_gpu
