@@ -220,3 +220,15 @@ def test_bad_study_file_in_a_subprocess(tmp_path, run_module):
     done = run_module("zfwarp.study", str(path))
     lines = [ln for ln in done.stderr.strip().splitlines() if not ln.startswith("Warp CUDA warning")]
     assert done.returncode == 2 and len(lines) == 1 and "unknown key 'variant'" in lines[0], done.stderr
+
+
+def test_also_with_unreadable_results_is_one_line(tmp_path, capsys):
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "study.json").write_text("{not json")
+    path = tmp_path / "st.toml"
+    path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\nalso = ["broken"]\n'
+                    '[dt]\nlow_s = 4e-6\nhigh_s = 1.6e-5\n[[points]]\nvalue = 1.0\n')
+    with pytest.raises(SystemExit) as stop:
+        run(study.main, "python -m zfwarp.study", [str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert stop.value.code == 2 and len(err) == 1 and "'broken' holds no stability study's results" in err[0], err

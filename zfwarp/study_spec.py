@@ -23,6 +23,7 @@ window without an instability (exit code 3), by bisection in log(dt)::
     scene = "..."
     window_s = [0.12, 0.16]
     axis = "leaflet stiffness scale"                # the swept quantity (the chart's x axis)
+    also = ["../stability_cpu"]                     # other studies' results, drawn in the map too
     [dt]
     low_s = 4e-6                                   # taken as stable (not run unless check_low)
     high_s = 3.2e-5                                # taken as unstable (not run unless check_high)
@@ -32,7 +33,6 @@ window without an instability (exit code 3), by bisection in log(dt)::
     value = 2.0
     scale = { "valve.alpha_dyn" = 2.0 }            # multiplies the base scene's value
     set = { "grid.h_cm" = 0.001 }                  # puts a value in
-    also = ["../stability_cpu"]                     # other studies' results, drawn in the map too
 
 Every variant and point is the base scene with its values put in, parsed and checked like a scene
 file before anything runs. Each run's [time] end_time_s is set from the window, and its [output]
@@ -314,7 +314,11 @@ def _also(dirs, path: Path) -> tuple[Path, ...]:
     out = []
     for d in dirs:
         found = path.parent / d / "study.json"
-        if not found.is_file() or "rows" not in json.loads(found.read_text()):
+        try:
+            rows = json.loads(found.read_text()).get("rows") if found.is_file() else None
+        except (ValueError, AttributeError):
+            rows = None
+        if not isinstance(rows, list):
             raise ConfigError(f"{where}: {d!r} holds no stability study's results (no {found} with rows)")
         out.append(path.parent / d)
     return tuple(out)
