@@ -20,6 +20,8 @@
 # The fine model is built in the background first (35-90 s on 16 cores). The stability stage needs
 # tomli_w (the study writes each trial's scene with it), which the GPU machine lacks: carry its
 # package directory (python -c "import tomli_w; print(tomli_w.__file__)") and copy it into /tmp/site.
+# A stability study file with `also = [...]` (stability_gpu.toml) needs those result directories in
+# the snapshot; benchmarks/results/2026-12-13-h200-session8/stability_gpu_h10.toml has none.
 set -u
 OUT=${1:?usage: bash benchmarks/gpu_study_window.sh OUT_DIR [STAGES] [STABILITY_STUDY]}
 STAGES=" $(echo "${2:-closing profile agreement stability}" | tr ',' ' ') "
