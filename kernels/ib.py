@@ -302,10 +302,11 @@ def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), 
 
 @wp.func
 def window_sums(weights: wp.array3d(dtype=Any), a: int, q: int, key: int, bins: wp.vec3i,
-                f: wp.array3d(dtype=Any), g: wp.array3d(dtype=Any)):
-    """sum_x f(x) delta_h(x - X_q) h^3 and the same of g, from the point's stored weights: the sums
-    of ``interpolate``, in its order, without kernel evaluations (one pass over the window for two
-    fields: the loop, the weights and the index arithmetic are paid once)."""
+                f: wp.array3d(dtype=Any), g: wp.array3d(dtype=Any), pair: int):
+    """sum_x f(x) delta_h(x - X_q) h^3 and, with ``pair`` != 0, the same of g (else 0), from the
+    point's stored weights: the sums of ``interpolate``, in its order, without kernel evaluations
+    (one pass over the window for two fields: the loop, the weights and the index arithmetic are
+    paid once)."""
     total_f = f.dtype(0.0)
     total_g = g.dtype(0.0)
     if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
@@ -322,7 +323,8 @@ def window_sums(weights: wp.array3d(dtype=Any), a: int, q: int, key: int, bins: 
                             wz = d(weights[a, 12 + k - corner[2], q])
                             if wz != d(0.0):
                                 total_f = total_f + f[i, j, k] * f.dtype(wxy * wz)
-                                total_g = total_g + g[i, j, k] * g.dtype(wxy * wz)
+                                if pair != 0:
+                                    total_g = total_g + g[i, j, k] * g.dtype(wxy * wz)
     return total_f, total_g
 
 
@@ -341,7 +343,7 @@ def interpolate_sorted(
     spreading): the same sums in the same order, no kernel evaluations; one thread per (a, q)."""
     a, q = wp.tid()
     f = component(a, u, v, w)
-    total, _same = window_sums(weights, a, q, keys[q], bins, f, f)
+    total, _none = window_sums(weights, a, q, keys[q], bins, f, f, 0)
     out[order[q]][a] = total
 
 
@@ -363,7 +365,8 @@ def interpolate_sorted_pair(
     """``interpolate_sorted`` of two velocity fields at once (the midpoint rule's u^n and u^{n+1} at
     X^{n+1/2}): each sum bit for bit that of its own call."""
     a, q = wp.tid()
-    total0, total1 = window_sums(weights, a, q, keys[q], bins, component(a, u0, v0, w0), component(a, u1, v1, w1))
+    total0, total1 = window_sums(weights, a, q, keys[q], bins, component(a, u0, v0, w0), component(a, u1, v1, w1),
+                                 1)
     out0[order[q]][a] = total0
     out1[order[q]][a] = total1
 
