@@ -138,6 +138,23 @@ def point_stencil(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: i
             axis_weights(s[2], start[2], width, kernel))
 
 
+@wp.func
+def row_sum(total: Any, row: wp.array(dtype=Any), k0: int, w: Any, wz: Any):
+    """total + row[k0 + m] w wz[m] for m = 0 .. 5 in turn, over the slots with a nonzero weight whose
+    face is in the row (one row of faces along z: one index product an access, not three)."""
+    for m in range(6):
+        k = k0 + m
+        if wz[m] != type(w)(0.0) and k >= 0 and k < row.shape[0]:
+            total = total + row[k] * (w * wz[m])
+    return total
+
+
+@wp.func
+def pick(w: weights5, n: int):
+    """w[n] for a run-time n without indexing the vector (which the GPU keeps in local memory)."""
+    return wp.where(n == 0, w[0], wp.where(n == 1, w[1], wp.where(n == 2, w[2], wp.where(n == 3, w[3], w[4]))))
+
+
 @wp.kernel
 def spread(
     points: wp.array(dtype=Any),
@@ -164,12 +181,12 @@ def spread(
             j = start[1] + dj
             if j < 0 or j >= f.shape[1]:
                 continue
-            wxy = wx[di] * wy[dj]
-            for dk in range(width):
+            wxy = pick(wx, di) * pick(wy, dj)
+            row = f[i, j]
+            for dk in range(5):  # unrolled: the z weights by constant index, in registers
                 k = start[2] + dk
-                if k < 0 or k >= f.shape[2]:
-                    continue
-                wp.atomic_add(f, i, j, k, value * type(value)(wxy * wz[dk]))
+                if dk < width and k >= 0 and k < row.shape[0]:
+                    wp.atomic_add(row, k, value * type(value)(wxy * wz[dk]))
 
 
 # Gather spreading. The points are binned into the cells that hold them (cells -BIN_PAD .. n + BIN_PAD - 1
@@ -301,31 +318,26 @@ def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), 
 
 
 @wp.func
-def window_sums(weights: wp.array3d(dtype=Any), a: int, q: int, key: int, bins: wp.vec3i,
-                f: wp.array3d(dtype=Any), g: wp.array3d(dtype=Any), pair: int):
-    """sum_x f(x) delta_h(x - X_q) h^3 and, with ``pair`` != 0, the same of g (else 0), from the
-    point's stored weights: the sums of ``interpolate``, in its order, without kernel evaluations
-    (one pass over the window for two fields: the loop, the weights and the index arithmetic are
-    paid once)."""
-    total_f = f.dtype(0.0)
-    total_g = g.dtype(0.0)
+def window_sum(weights: wp.array3d(dtype=Any), a: int, q: int, key: int, bins: wp.vec3i, f: wp.array3d(dtype=Any)):
+    """sum_x f(x) delta_h(x - X_q) h^3 from the point's stored weights: the sum of ``interpolate``,
+    in its order, without kernel evaluations."""
+    total = f.dtype(0.0)
     if key < bins[0] * bins[1] * bins[2]:  # else the discard bin: no face in reach
-        # the window's first face along each axis; the loops run over its faces in the grid (bounds
-        # known at run time, so that the compiler does not unroll 216 loads into registers)
+        # the window's first face along each axis; the x and y loops run over its faces in the grid
+        # (bounds known at run time, so that the compiler does not unroll 216 loads into registers),
+        # the z loop over the 6 slots (unrolled: the z weights stay in registers) along one row
         corner = window_corner(key, bins)
+        wz = wp.vector(length=6, dtype=f.dtype)
+        for m in range(6):
+            wz[m] = f.dtype(weights[a, 12 + m, q])
         for i in range(wp.max(corner[0], 0), wp.min(corner[0] + 6, f.shape[0])):
-            wx = d(weights[a, i - corner[0], q])
-            if wx != d(0.0):
+            wx = f.dtype(weights[a, i - corner[0], q])
+            if wx != f.dtype(0.0):
                 for j in range(wp.max(corner[1], 0), wp.min(corner[1] + 6, f.shape[1])):
-                    wxy = wx * d(weights[a, 6 + j - corner[1], q])
-                    if wxy != d(0.0):
-                        for k in range(wp.max(corner[2], 0), wp.min(corner[2] + 6, f.shape[2])):
-                            wz = d(weights[a, 12 + k - corner[2], q])
-                            if wz != d(0.0):
-                                total_f = total_f + f[i, j, k] * f.dtype(wxy * wz)
-                                if pair != 0:
-                                    total_g = total_g + g[i, j, k] * g.dtype(wxy * wz)
-    return total_f, total_g
+                    wxy = wx * f.dtype(weights[a, 6 + j - corner[1], q])
+                    if wxy != f.dtype(0.0):
+                        total = row_sum(total, f[i, j], corner[2], wxy, wz)
+    return total
 
 
 @wp.kernel
@@ -342,33 +354,7 @@ def interpolate_sorted(
     """``interpolate`` with the weights of ``sorted_weights`` (the points' sort of the step's
     spreading): the same sums in the same order, no kernel evaluations; one thread per (a, q)."""
     a, q = wp.tid()
-    f = component(a, u, v, w)
-    total, _none = window_sums(weights, a, q, keys[q], bins, f, f, 0)
-    out[order[q]][a] = total
-
-
-@wp.kernel
-def interpolate_sorted_pair(
-    weights: wp.array3d(dtype=Any),
-    keys: wp.array(dtype=wp.int32),
-    order: wp.array(dtype=wp.int32),
-    bins: wp.vec3i,
-    u0: wp.array3d(dtype=Any),
-    v0: wp.array3d(dtype=Any),
-    w0: wp.array3d(dtype=Any),
-    u1: wp.array3d(dtype=Any),
-    v1: wp.array3d(dtype=Any),
-    w1: wp.array3d(dtype=Any),
-    out0: wp.array(dtype=Any),
-    out1: wp.array(dtype=Any),
-):
-    """``interpolate_sorted`` of two velocity fields at once (the midpoint rule's u^n and u^{n+1} at
-    X^{n+1/2}): each sum bit for bit that of its own call."""
-    a, q = wp.tid()
-    total0, total1 = window_sums(weights, a, q, keys[q], bins, component(a, u0, v0, w0), component(a, u1, v1, w1),
-                                 1)
-    out0[order[q]][a] = total0
-    out1[order[q]][a] = total1
+    out[order[q]][a] = window_sum(weights, a, q, keys[q], bins, component(a, u, v, w))
 
 
 @wp.func
@@ -472,10 +458,11 @@ def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: w
     for dj in range(6):
         j = corner[1] + dj
         if j >= 0 and j < f.shape[1]:
+            row = f[i, j]
             for m in range(WINDOW_Z):
                 k = corner[2] + m
-                if acc[dj, m] != f.dtype(0.0) and k >= 0 and k < f.shape[2]:
-                    wp.atomic_add(f, i, j, k, acc[dj, m])
+                if acc[dj, m] != f.dtype(0.0) and k >= 0 and k < row.shape[0]:
+                    wp.atomic_add(row, k, acc[dj, m])
 
 
 @wp.kernel
@@ -534,12 +521,16 @@ def interpolate(
     w: wp.array3d(dtype=Any),
     out: wp.array(dtype=Any),
 ):
-    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (point, axis)."""
+    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (point, axis).
+    The weights' products in the field's precision (float64 in float64 runs, as the weights)."""
     p, a = wp.tid()
     start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
     q = component(a, u, v, w)
-    total = type(out[p][0])(0.0)
+    wz_row = wp.vector(length=6, dtype=q.dtype)  # slot 5 stays 0: the stencil is 4 or 5 faces
+    for m in range(5):
+        wz_row[m] = q.dtype(wz[m])
+    total = q.dtype(0.0)
     for di in range(width):
         i = start[0] + di
         if i < 0 or i >= q.shape[0]:
@@ -548,12 +539,7 @@ def interpolate(
             j = start[1] + dj
             if j < 0 or j >= q.shape[1]:
                 continue
-            wxy = wx[di] * wy[dj]
-            for dk in range(width):
-                k = start[2] + dk
-                if k < 0 or k >= q.shape[2]:
-                    continue
-                total = total + q[i, j, k] * type(total)(wxy * wz[dk])
+            total = row_sum(total, q[i, j], start[2], q.dtype(pick(wx, di) * pick(wy, dj)), wz_row)
     out[p][a] = total
 
 
@@ -631,9 +617,6 @@ def _vector_overloads():
         wp.overload(interpolate_sorted, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32), wp.array(dtype=wp.int32),
                                          wp.vec3i, wp.array3d(dtype=scalar), wp.array3d(dtype=scalar),
                                          wp.array3d(dtype=scalar), wp.array(dtype=vec)])
-        wp.overload(interpolate_sorted_pair, [wp.array3d(dtype=scalar), wp.array(dtype=wp.int32),
-                                              wp.array(dtype=wp.int32), wp.vec3i, *[wp.array3d(dtype=scalar)] * 6,
-                                              wp.array(dtype=vec), wp.array(dtype=vec)])
         wp.overload(interpolate, [wp.array(dtype=vec), wp.vec3d, wp.float64, int, wp.array3d(dtype=scalar),
                                   wp.array3d(dtype=scalar), wp.array3d(dtype=scalar), wp.array(dtype=vec)])
         wp.overload(link_forces, [wp.array(dtype=vec), wp.array(dtype=wp.vec2i), wp.array(dtype=wp.int32),

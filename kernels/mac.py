@@ -78,8 +78,28 @@ def transverse_velocity(qb: wp.array3d(dtype=Any), b: int, a: int, idx: wp.vec3i
 
 
 @wp.func
-def is_boundary_face(a: int, idx: wp.vec3i, n: wp.vec3i):
-    return idx[a] == 0 or idx[a] == n[a]
+def along(d: int, i: int, j: int, k: int):
+    """The d-th of (i, j, k) for a run-time axis d, without indexing a vector (which the GPU keeps
+    in local memory when the index is not known at compile time)."""
+    return wp.where(d == 0, i, wp.where(d == 1, j, k))
+
+
+@wp.func
+def stride_along(d: int, strides: wp.vec2i):
+    """The flat offset of the neighbour along axis d in a C-ordered 3-D array whose i and j strides
+    (in elements) are ``strides``."""
+    return wp.where(d == 0, strides[0], wp.where(d == 1, strides[1], 1))
+
+
+@wp.func
+def flat_index(i: int, j: int, k: int, strides: wp.vec2i):
+    return i * strides[0] + j * strides[1] + k
+
+
+@wp.func
+def is_boundary_face(a: int, i: int, j: int, k: int, n: wp.vec3i):
+    f = along(a, i, j, k)
+    return f == 0 or f == along(a, n[0], n[1], n[2])
 
 
 FLUID = 1
@@ -95,47 +115,50 @@ def is_fluid(flags: wp.array3d(dtype=wp.uint8), i: int, j: int, k: int, n: wp.ve
 
 
 @wp.func
-def is_solid_face(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
-    """True for an a-face with a solid cell on either side (plain integers: it runs for every face)."""
-    i, j, k = idx[0], idx[1], idx[2]
+def is_solid_face(a: int, i: int, j: int, k: int, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
+    """True for an a-face with a solid cell on either side."""
     return not (is_fluid(flags, i, j, k, n) and is_fluid(flags, i - unit(a, 0), j - unit(a, 1), k - unit(a, 2), n))
 
 
 @wp.func
-def is_open_face(a: int, idx: wp.vec3i, n: wp.vec3i,
+def is_open_face(a: int, i: int, j: int, k: int, n: wp.vec3i,
                  lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
                  flags: wp.array3d(dtype=wp.uint8)):
     """True for the faces whose velocity is an unknown: interior faces and lumen faces, off the solid."""
-    if is_solid_face(a, idx, n, flags):
+    if is_solid_face(a, i, j, k, n, flags):
         return False
-    if not is_boundary_face(a, idx, n):
+    if not is_boundary_face(a, i, j, k, n):
         return True
     if a != 2:
         return False
-    if idx[2] == 0:
-        return lumen_lo[idx[0], idx[1]] != 0
-    return lumen_hi[idx[0], idx[1]] != 0
+    if k == 0:
+        return lumen_lo[i, j] != 0
+    return lumen_hi[i, j] != 0
 
 
 @wp.func
-def advect_diffuse_interior(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any), qc: wp.array3d(dtype=Any),
-                            a: int, b: int, c: int, i: int, j: int, k: int):
+def advect_diffuse_interior(q: wp.array(dtype=Any), qb: wp.array(dtype=Any), qc: wp.array(dtype=Any),
+                            a: int, b: int, c: int, i: int, j: int, k: int,
+                            strides_q: wp.vec2i, strides_b: wp.vec2i, strides_c: wp.vec2i):
     """(h^2 lap q, 2 h (u . grad) q) at an a-face whose stencil reads no ghost value.
 
-    The same stencil as ``advect_diffuse_boundary`` with plain integer offsets: on the CPU it is
-    several times cheaper than the ghost-aware path (index vectors and per-axis branches).
+    The same stencil as ``advect_diffuse_boundary``, on the flat arrays with one index and integer
+    offsets: the 3-D indexing (three 64-bit products and the negative-index checks an access) made
+    the kernel bound by its integer instructions on the GPU, and the ghost-aware path's index
+    vectors and branches are several times dearer still on the CPU.
     """
-    ai, aj, ak = unit(a, 0), unit(a, 1), unit(a, 2)
-    bi, bj, bk = unit(b, 0), unit(b, 1), unit(b, 2)
-    ci, cj, ck = unit(c, 0), unit(c, 1), unit(c, 2)
-    q0 = q[i, j, k]
-    qa_p, qa_m = q[i + ai, j + aj, k + ak], q[i - ai, j - aj, k - ak]
-    qb_p, qb_m = q[i + bi, j + bj, k + bk], q[i - bi, j - bj, k - bk]
-    qc_p, qc_m = q[i + ci, j + cj, k + ck], q[i - ci, j - cj, k - ck]
-    vb = (qb[i, j, k] + qb[i - ai, j - aj, k - ak] + qb[i + bi, j + bj, k + bk]
-          + qb[i + bi - ai, j + bj - aj, k + bk - ak])
-    vc = (qc[i, j, k] + qc[i - ai, j - aj, k - ak] + qc[i + ci, j + cj, k + ck]
-          + qc[i + ci - ai, j + cj - aj, k + ck - ak])
+    e = flat_index(i, j, k, strides_q)
+    oa, ob, oc = stride_along(a, strides_q), stride_along(b, strides_q), stride_along(c, strides_q)
+    q0 = q[e]
+    qa_p, qa_m = q[e + oa], q[e - oa]
+    qb_p, qb_m = q[e + ob], q[e - ob]
+    qc_p, qc_m = q[e + oc], q[e - oc]
+    eb = flat_index(i, j, k, strides_b)
+    ba, bb = stride_along(a, strides_b), stride_along(b, strides_b)
+    vb = qb[eb] + qb[eb - ba] + qb[eb + bb] + qb[eb + bb - ba]
+    ec = flat_index(i, j, k, strides_c)
+    ca, cc = stride_along(a, strides_c), stride_along(c, strides_c)
+    vc = qc[ec] + qc[ec - ca] + qc[ec + cc] + qc[ec + cc - ca]
     quarter = type(q0)(0.25)
     lap = qa_p + qa_m + qb_p + qb_m + qc_p + qc_m - type(q0)(6.0) * q0
     adv = q0 * (qa_p - qa_m) + quarter * (vb * (qb_p - qb_m) + vc * (qc_p - qc_m))
@@ -153,9 +176,9 @@ def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any),
         qp = sample(q, a, shifted(idx, d, 1), n)
         qm = sample(q, a, shifted(idx, d, -1), n)
         if d != a:
-            if is_solid_face(a, shifted(idx, d, 1), n, flags):
+            if is_solid_face(a, idx[0] + unit(d, 0), idx[1] + unit(d, 1), idx[2] + unit(d, 2), n, flags):
                 qp = -q0
-            if is_solid_face(a, shifted(idx, d, -1), n, flags):
+            if is_solid_face(a, idx[0] - unit(d, 0), idx[1] - unit(d, 1), idx[2] - unit(d, 2), n, flags):
                 qm = -q0
         lap = lap + qp + qm
         vel = q0
@@ -168,14 +191,10 @@ def advect_diffuse_boundary(q: wp.array3d(dtype=Any), qb: wp.array3d(dtype=Any),
 
 
 @wp.func
-def near_solid(a: int, idx: wp.vec3i, n: wp.vec3i, flags: wp.array3d(dtype=wp.uint8)):
-    """True when a solid cell lies within one cell of either cell of a-face ``idx``."""
-    i, j, k = idx[0], idx[1], idx[2]
-    near = 0
-    if idx[a] < n[a]:
-        near = near | int(flags[i, j, k])
-    if idx[a] > 0:
-        near = near | int(flags[i - unit(a, 0), j - unit(a, 1), k - unit(a, 2)])
+def near_solid_interior(a: int, i: int, j: int, k: int, flags: wp.array3d(dtype=wp.uint8)):
+    """True when a solid cell lies within one cell of either cell of the interior a-face (i, j, k)
+    (both cells in the box)."""
+    near = int(flags[i, j, k]) | int(flags[i - unit(a, 0), j - unit(a, 1), k - unit(a, 2)])
     return (near & NEAR_SOLID) != 0
 
 
@@ -187,20 +206,16 @@ def reads_no_ghost(a: int, i: int, j: int, k: int, n: wp.vec3i):
 
 
 @wp.func
-def momentum_update(
-    q: wp.array3d(dtype=Any), i: int, j: int, k: int, lap: Any, adv: Any,
-    force: wp.array3d(dtype=Any), damping: wp.array3d(dtype=Any), use_damping: int, adv_prev: wp.array3d(dtype=Any),
-    adv_new_weight: Any, adv_old_weight: Any, dt: Any, inv_h: Any, nu: Any, inv_rho: Any,
-):
-    """q* at an open face from its (h^2 lap q, 2 h (u . grad) q); ``adv_prev`` takes this step's term."""
+def momentum_update(q0: Any, lap: Any, adv: Any, f: Any, damping: Any, use_damping: int, adv_old: Any,
+                    adv_new_weight: Any, adv_old_weight: Any, dt: Any, inv_h: Any, nu: Any, inv_rho: Any):
+    """(q* at an open face, this step's advective term) from the face's q, (h^2 lap q, 2 h (u . grad) q),
+    force density, damping and previous advective term."""
     adv = adv * type(dt)(0.5) * inv_h
-    old = adv_prev[i, j, k]
-    adv_prev[i, j, k] = adv
-    rhs = -(adv_new_weight * adv + adv_old_weight * old) + nu * lap * inv_h * inv_h + force[i, j, k] * inv_rho
-    value = q[i, j, k] + dt * rhs
+    rhs = -(adv_new_weight * adv + adv_old_weight * adv_old) + nu * lap * inv_h * inv_h + f * inv_rho
+    value = q0 + dt * rhs
     if use_damping != 0:
-        value = value / (type(dt)(1.0) + dt * damping[i, j, k] * inv_rho)
-    return value
+        value = value / (type(dt)(1.0) + dt * damping * inv_rho)
+    return value, adv
 
 
 # The momentum predictor is two kernels: the interior faces, whose stencil reads no ghost value (all
@@ -210,37 +225,48 @@ def momentum_update(
 # let the GPU keep one block of 256 threads an SM resident.
 @wp.kernel
 def momentum_predict(
-    q: wp.array3d(dtype=Any),
-    qb: wp.array3d(dtype=Any),
-    qc: wp.array3d(dtype=Any),
+    q: wp.array(dtype=Any),
+    qb: wp.array(dtype=Any),
+    qc: wp.array(dtype=Any),
     a: int,
     b: int,
     c: int,
     n: wp.vec3i,
+    strides_q: wp.vec2i,
+    strides_b: wp.vec2i,
+    strides_c: wp.vec2i,
     flags: wp.array3d(dtype=wp.uint8),
-    force: wp.array3d(dtype=Any),
-    damping: wp.array3d(dtype=Any),
+    force: wp.array(dtype=Any),
+    damping: wp.array(dtype=Any),
     use_damping: int,
-    adv_prev: wp.array3d(dtype=Any),
+    adv_prev: wp.array(dtype=Any),
     adv_new_weight: Any,
     adv_old_weight: Any,
     dt: Any,
     inv_h: Any,
     nu: Any,
     inv_rho: Any,
-    q_star: wp.array3d(dtype=Any),
+    q_star: wp.array(dtype=Any),
 ):
     """q* = q + dt (-AB2 advection + nu lap q + f / rho), damped implicitly, at the interior a-faces;
-    one thread per a-face (the others return: ``momentum_predict_ghost`` has them).
+    one thread per a-face (the others return: ``momentum_predict_ghost`` has them). The face arrays
+    are flat views (``strides_*``: the i and j strides of q, qb, qc); force, damping (when used),
+    adv_prev and q_star have q's layout.
 
     ``adv_prev`` holds the advective term of the previous step on entry and this step's on exit.
     """
     i, j, k = wp.tid()
-    if not reads_no_ghost(a, i, j, k, n) or near_solid(a, wp.vec3i(i, j, k), n, flags):
+    if not reads_no_ghost(a, i, j, k, n) or near_solid_interior(a, i, j, k, flags):
         return
-    lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k)
-    q_star[i, j, k] = momentum_update(q, i, j, k, lap, adv, force, damping, use_damping, adv_prev, adv_new_weight,
-                                      adv_old_weight, dt, inv_h, nu, inv_rho)
+    lap, adv = advect_diffuse_interior(q, qb, qc, a, b, c, i, j, k, strides_q, strides_b, strides_c)
+    e = flat_index(i, j, k, strides_q)
+    kd = type(dt)(0.0)
+    if use_damping != 0:
+        kd = damping[e]
+    value, adv = momentum_update(q[e], lap, adv, force[e], kd, use_damping, adv_prev[e], adv_new_weight,
+                                 adv_old_weight, dt, inv_h, nu, inv_rho)
+    adv_prev[e] = adv
+    q_star[e] = value
 
 
 @wp.kernel
@@ -272,12 +298,17 @@ def momentum_predict_ghost(
     0 at those that are not unknowns (walls, solid); one thread per listed face."""
     idx = faces[wp.tid()]
     i, j, k = idx[0], idx[1], idx[2]
-    if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
+    if not is_open_face(a, i, j, k, n, lumen_lo, lumen_hi, flags):
         q_star[i, j, k] = type(dt)(0.0)
         return
     lap, adv = advect_diffuse_boundary(q, qb, qc, a, b, c, idx, n, flags)
-    q_star[i, j, k] = momentum_update(q, i, j, k, lap, adv, force, damping, use_damping, adv_prev, adv_new_weight,
-                                      adv_old_weight, dt, inv_h, nu, inv_rho)
+    kd = type(dt)(0.0)
+    if use_damping != 0:
+        kd = damping[i, j, k]
+    value, adv = momentum_update(q[i, j, k], lap, adv, force[i, j, k], kd, use_damping, adv_prev[i, j, k],
+                                 adv_new_weight, adv_old_weight, dt, inv_h, nu, inv_rho)
+    adv_prev[i, j, k] = adv
+    q_star[i, j, k] = value
 
 
 @wp.func
@@ -293,23 +324,32 @@ def lumen_faces(i: int, j: int, k: int, n: wp.vec3i,
     return wp.vec2i(wp.min(lo, 1), wp.min(hi, 1))
 
 
+face_strides6 = wp.types.vector(length=6, dtype=wp.int32)  # (i, j) strides of the u, v, w face arrays
+
+
 @wp.func
 def flat(i: int, j: int, k: int, n: wp.vec3i):
+    """The flat index of cell (i, j, k) of an n-cell box."""
     return (i * n[1] + j) * n[2] + k
 
 
 @wp.func
-def net_outflow(u: wp.array3d(dtype=Any), v: wp.array3d(dtype=Any), w: wp.array3d(dtype=Any), i: int, j: int, k: int):
-    """h times the divergence of the face velocities at cell (i, j, k)."""
-    return (u[i + 1, j, k] - u[i, j, k]) + (v[i, j + 1, k] - v[i, j, k]) + (w[i, j, k + 1] - w[i, j, k])
+def net_outflow(u: wp.array(dtype=Any), v: wp.array(dtype=Any), w: wp.array(dtype=Any), i: int, j: int, k: int,
+                strides_u: wp.vec2i, strides_v: wp.vec2i, strides_w: wp.vec2i):
+    """h times the divergence of the face velocities at cell (i, j, k) (flat face arrays)."""
+    eu = flat_index(i, j, k, strides_u)
+    ev = flat_index(i, j, k, strides_v)
+    ew = flat_index(i, j, k, strides_w)
+    return (u[eu + strides_u[0]] - u[eu]) + (v[ev + strides_v[1]] - v[ev]) + (w[ew + 1] - w[ew])
 
 
 @wp.kernel
 def pressure_rhs(
-    u: wp.array3d(dtype=Any),
-    v: wp.array3d(dtype=Any),
-    w: wp.array3d(dtype=Any),
+    u: wp.array(dtype=Any),
+    v: wp.array(dtype=Any),
+    w: wp.array(dtype=Any),
     n: wp.vec3i,
+    strides: face_strides6,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     div_scale: Any,
@@ -318,9 +358,11 @@ def pressure_rhs(
 ):
     """rhs = -div_scale * h div(u*) + 2 P on lumen faces, div_scale = rho h / dt (flat cells);
     ``lumen_pressure`` = (P at the z = 0 lumen, P at the top one), read on the device so that a
-    captured step takes each step's pressures without being captured again."""
+    captured step takes each step's pressures without being captured again. ``strides``: the i and
+    j strides of the u, v and w faces' flat arrays."""
     i, j, k = wp.tid()
-    out = -div_scale * net_outflow(u, v, w, i, j, k)
+    out = -div_scale * net_outflow(u, v, w, i, j, k, wp.vec2i(strides[0], strides[1]),
+                                   wp.vec2i(strides[2], strides[3]), wp.vec2i(strides[4], strides[5]))
     lumen = lumen_faces(i, j, k, n, lumen_lo, lumen_hi)
     two = type(div_scale)(2.0)
     if lumen[0] != 0:
@@ -332,47 +374,59 @@ def pressure_rhs(
 
 @wp.kernel
 def project(
-    q_star: wp.array3d(dtype=Any),
+    q_star: wp.array(dtype=Any),
     a: int,
     n: wp.vec3i,
+    strides_q: wp.vec2i,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
     flags: wp.array3d(dtype=wp.uint8),
-    p: wp.array3d(dtype=Any),
+    p: wp.array(dtype=Any),
     lumen_pressure: wp.array(dtype=Any),
     grad_scale: Any,
-    q: wp.array3d(dtype=Any),
+    keep_mean: int,
+    q_mean: wp.array(dtype=Any),
+    q: wp.array(dtype=Any),
 ):
     """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P
-    (``lumen_pressure`` as in ``pressure_rhs``)."""
+    (``lumen_pressure`` as in ``pressure_rhs``). With ``keep_mean`` != 0 also q_mean = (q_old + q) / 2,
+    the step's mean velocity, from the q it overwrites (the midpoint rule interpolates it). Flat
+    arrays: the a-faces' (``strides_q``) and the cells' pressure."""
     i, j, k = wp.tid()
-    idx = wp.vec3i(i, j, k)
-    if not is_open_face(a, idx, n, lumen_lo, lumen_hi, flags):
-        q[i, j, k] = type(grad_scale)(0.0)
-        return
-    two = type(grad_scale)(2.0)
-    dp = type(grad_scale)(0.0)
-    if idx[a] == 0:
-        dp = two * (p[i, j, k] - lumen_pressure[0])
-    elif idx[a] == n[a]:
-        dp = two * (lumen_pressure[1] - p[i, j, k - 1])
-    else:
-        lo = shifted(idx, a, -1)
-        dp = p[i, j, k] - p[lo[0], lo[1], lo[2]]
-    q[i, j, k] = q_star[i, j, k] - grad_scale * dp
+    e = flat_index(i, j, k, strides_q)
+    value = type(grad_scale)(0.0)
+    if is_open_face(a, i, j, k, n, lumen_lo, lumen_hi, flags):
+        cells = wp.vec2i(n[1] * n[2], n[2])
+        cell = flat_index(i, j, k, cells)
+        face = along(a, i, j, k)
+        two = type(grad_scale)(2.0)
+        dp = type(grad_scale)(0.0)
+        if face == 0:
+            dp = two * (p[cell] - lumen_pressure[0])
+        elif face == along(a, n[0], n[1], n[2]):  # the top lumen (the other walls are not open)
+            dp = two * (lumen_pressure[1] - p[cell - 1])
+        else:
+            dp = p[cell] - p[cell - stride_along(a, cells)]
+        value = q_star[e] - grad_scale * dp
+    if keep_mean != 0:
+        q_mean[e] = type(grad_scale)(0.5) * (q[e] + value)
+    q[e] = value
 
 
 @wp.kernel
 def divergence(
-    u: wp.array3d(dtype=Any),
-    v: wp.array3d(dtype=Any),
-    w: wp.array3d(dtype=Any),
+    u: wp.array(dtype=Any),
+    v: wp.array(dtype=Any),
+    w: wp.array(dtype=Any),
+    strides: face_strides6,
     inv_h: Any,
     div: wp.array3d(dtype=Any),
 ):
-    """Cell-centred divergence of the face velocity field."""
+    """Cell-centred divergence of the face velocity field (flat face arrays, ``strides`` as in
+    ``pressure_rhs``)."""
     i, j, k = wp.tid()
-    div[i, j, k] = inv_h * net_outflow(u, v, w, i, j, k)
+    div[i, j, k] = inv_h * net_outflow(u, v, w, i, j, k, wp.vec2i(strides[0], strides[1]),
+                                       wp.vec2i(strides[2], strides[3]), wp.vec2i(strides[4], strides[5]))
 
 
 @wp.kernel

@@ -52,10 +52,11 @@ def test_bench_runs_on_a_small_grid(tmp_path, run_module):
     rows = {r["name"]: r for r in json.loads(path.read_text())["rows"]}
     assert set(rows) >= {"copy", "cg_iteration", "pressure_solve", "fluid_step", "predictor", "pressure_rhs",
                          "projection", "spread_10k_sorted", "spread_gather_10k_sorted", "interp_10k_sorted",
-                         "forces_10k_sorted", "interp_sorted_pair_10k_sorted"}
+                         "forces_10k_sorted", "interp_sorted_10k_sorted", "projection_mean"}
     assert all(r["ms"] > 0 for r in rows.values())
     faces = 9 * 8 * 16 + 8 * 9 * 16 + 8 * 8 * 17  # the 8 x 8 x 16 grid's u, v, w faces
     assert rows["predictor"]["bytes"] == 8 * faces * 4 and rows["projection"]["bytes"] == (2 * faces + 8 * 8 * 16) * 4
+    assert rows["projection_mean"]["bytes"] == (4 * faces + 8 * 8 * 16) * 4
     assert rows["fluid_step"]["ms"] > rows["predictor"]["ms"] + rows["projection"]["ms"]  # and the solve
 
 

@@ -164,3 +164,41 @@ def test_device_forces_on_the_valve_model_match_its_own_numpy_tensions(coarse_va
     scale = np.abs(expected).max()
     # float32 arithmetic on lengths of ~3 um from coordinates of ~200 um (measured: 9e-7 of the scale)
     np.testing.assert_allclose(f, expected, rtol=0, atol=(1e-11 if precision == "float64" else 1e-5) * scale)
+
+
+def _interpolate_reference(grid, points, faces):
+    """J u in numpy float64 with IB_5 (_ib5_reference): sum over every face of u phi phi phi; faces
+    outside the grid count as 0."""
+    out = np.zeros_like(points)
+    for a, u in enumerate(faces):
+        w = []
+        for d in range(3):
+            s = (points[:, d] - grid.origin_cm[d]) / grid.h_cm - (0.0 if d == a else 0.5)
+            w.append(_ib5_reference(s[:, None] - np.arange(u.shape[d])[None, :]))
+        out[:, a] = np.einsum("pi,pj,pk,ijk->p", *w, u)
+    return out
+
+
+@pytest.mark.parametrize("spreading", ["atomic", "chunked"])
+def test_the_midpoint_rule_moves_the_points_by_the_mean_velocity_at_the_half_step(tmp_path, spreading):
+    """X^{n+1} = X^n + dt J(X^{n+1/2}) (u^n + u^{n+1}) / 2 with X^{n+1/2} = X^n + dt/2 J(X^n) u^n, the
+    interpolations in numpy from the step's own u^n and u^{n+1} (float64; a ring that pulls the fluid,
+    after 3 steps, so that u^n and u^{n+1} differ)."""
+    from test_stability import _ring_simulation
+
+    sim = _ring_simulation(tmp_path, spreading=spreading)
+    for _ in range(3):
+        sim.step()
+    grid, dt = sim.fluid.grid, sim.scene.time.dt_s
+    x0, u0 = sim.positions_numpy(), sim.fluid.velocity_numpy()
+    sim.step()
+    x1, u1 = sim.positions_numpy(), sim.fluid.velocity_numpy()
+    half = x0 + 0.5 * dt * _interpolate_reference(grid, x0, u0)
+    mean = [0.5 * (a + b) for a, b in zip(u0, u1)]
+    expected = x0 + dt * _interpolate_reference(grid, half, mean)
+    moved = np.abs(expected - x0).max()
+    # u^{n+1} alone would move the points by more than the tolerance: the test tells the mean from it
+    late = x0 + dt * _interpolate_reference(grid, half, u1)
+    assert np.abs(late - expected).max() > 1e-6 * moved
+    assert np.abs(x1 - expected).max() <= 1e-12 * moved
+    np.testing.assert_allclose(sim.point_velocities_numpy(), (expected - x0) / dt, rtol=0, atol=1e-12 * moved / dt)

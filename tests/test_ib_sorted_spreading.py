@@ -149,15 +149,6 @@ def test_interpolation_from_a_sort_equals_the_direct_interpolation(device, kerne
     direct, from_sort = (wp.zeros(len(points), dtype=vec, device=device) for _ in range(2))
     coupling.interpolate(x, u, direct)
     coupling.interpolate(x, u, from_sort, coupling.sort(x))
-    # two fields in one pass (the midpoint rule's u^n and u^{n+1}): each that of its own call, bit for bit
-    u2 = [wp.array(rng.standard_normal(GRID.face_shape(a)), dtype=real, device=device) for a in range(3)]
-    second, pair_first, pair_second = (wp.zeros(len(points), dtype=vec, device=device) for _ in range(3))
-    sort = coupling.sort(x)
-    coupling.interpolate(x, u2, second, sort)
-    coupling.interpolate_pair(sort, u, u2, pair_first, pair_second)
-    assert np.array_equal(pair_first.numpy(), from_sort.numpy())
-    assert np.array_equal(pair_second.numpy(), second.numpy())
-    assert not np.array_equal(pair_first.numpy(), pair_second.numpy())
     direct, from_sort = direct.numpy().astype(np.float64), from_sort.numpy().astype(np.float64)
     assert np.count_nonzero(direct == 0.0) > 10  # points whose support misses the grid
     assert np.abs(from_sort - direct).max() <= rtol * np.abs(direct).max()

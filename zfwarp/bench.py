@@ -365,13 +365,8 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
             sort = chunked.sort(x)
             ms = timer(lambda: chunked.interpolate(x, velocity, u, sort), repeat)
             record(f"interp_sorted_{count // 1000}k_{order}", ms, n * 2 * vec_bytes + field_bytes,
-                   "IB_5 from the weights of a sorted spreading's sort (the Euler rule's interpolation at X^n; "
-                   "the sort not included)")
-            u_other = structure.new_points()
-            ms = timer(lambda: chunked.interpolate_pair(sort, velocity, velocity, u, u_other), repeat)
-            record(f"interp_sorted_pair_{count // 1000}k_{order}", ms, n * 3 * vec_bytes + 2 * field_bytes,
-                   "two fields in one pass from the sort's weights (the midpoint rule's u^n and u^{n+1} at "
-                   "X^{n+1/2}), against two interp_sorted")
+                   "IB_5 from the weights of a sorted spreading's sort (the step's interpolation at the "
+                   "spreading's positions; the sort not included)")
     if wp.get_device(device).is_cuda:
         keys = wp.array(rng.integers(0, grid.n_cells, 2 * 600_000).astype(np.int32), dtype=wp.int32, device=device)
         values = wp.array(np.arange(2 * 600_000, dtype=np.int32), dtype=wp.int32, device=device)
@@ -499,6 +494,9 @@ def main(argv=None) -> int:
             "projection": "u = u* - (dt / rho) G p, 3 components"}
     for name, enqueue in phases.items():
         record(name, timer(lambda: enqueue(dt), repeat), phase_bytes[name], what[name])
+    solver.keep_step_mean_velocity()  # as the midpoint rule's runs: the projection also reads u^n, writes the mean
+    record("projection_mean", timer(lambda: solver.enqueue_projection(dt), repeat),
+           (4 * face + n_cells) * word, "the projection that also leaves (u^n + u^{n+1}) / 2 (the midpoint rule's)")
     # the same steps with the multigrid-preconditioned CG (bytes: its iterations at 19 passes, _bench_pressure)
     mg_scene = dataclasses.replace(scene, pressure_solver=dataclasses.replace(scene.pressure_solver,
                                                                                preconditioner="multigrid"))

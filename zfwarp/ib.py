@@ -190,12 +190,6 @@ class IBCoupling:
         self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
-    def interpolate_pair(self, sort: "PointSort", velocity_a, velocity_b, out_a: wp.array, out_b: wp.array) -> None:
-        """``interpolate`` of two velocity fields at the sorted points in one pass over their windows:
-        out_a and out_b bit for bit those of two calls with ``sort``."""
-        self.launches.launch(ibk.interpolate_sorted_pair, (3, sort.count),
-                             [sort.weights, sort.keys, sort.order, sort.bins, *velocity_a, *velocity_b, out_a, out_b])
-
 
 @dataclass(frozen=True)
 class PointSort:
@@ -319,7 +313,9 @@ class IBIntegrator:
         f = S(X^{n+1/2}) F(X^{n+1/2});  fluid step u^n -> u^{n+1} with f
         X^{n+1} = X^n + dt J(X^{n+1/2}) (u^n + u^{n+1}) / 2
 
-    ``euler`` (forward Euler): f = S(X^n) F(X^n); fluid step; X^{n+1} = X^n + dt J(X^n) u^{n+1}.
+    J is linear, so the last line takes one interpolation of the step's mean velocity, which the
+    projection leaves (``FluidSolver.keep_step_mean_velocity``), rather than one of u^n and one of
+    u^{n+1}. ``euler`` (forward Euler): f = S(X^n) F(X^n); fluid step; X^{n+1} = X^n + dt J(X^n) u^{n+1}.
     """
 
     SCHEMES = ("midpoint", "euler")
@@ -332,13 +328,9 @@ class IBIntegrator:
         self.coupling = coupling
         self.scheme = scheme
         self._half = structure.new_points()
-        self._u_old = structure.new_points()
-        self._u_new = structure.new_points()
-        # with a sorted spreading, the midpoint rule's two interpolations at X^{n+1/2} run as one pass
-        # after the fluid step, which needs u^n kept (3 face arrays; on an H100's fine step the pass
-        # takes 0.90 ms against 1.02 for the two calls, docs/performance.md entry 19)
-        self._velocity_old = (tuple(wp.empty_like(q) for q in fluid.state.velocity)
-                              if scheme == "midpoint" and coupling.sorted_spreading is not None else None)
+        self._u_start = structure.new_points()  # J(X^n) u^n (midpoint)
+        self._u_step = structure.new_points()  # the velocity the points move with over the step
+        self._velocity_moved = (fluid.keep_step_mean_velocity() if scheme == "midpoint" else fluid.state.velocity)
         self.time_s = 0.0
 
     @property
@@ -357,34 +349,19 @@ class IBIntegrator:
         s, c, fluid = self.structure, self.coupling, self.fluid
         r = s.real
         x = s.positions
-        velocity = fluid.state.velocity
         for f in fluid.state.force:
             f.zero_()
+        where = x
         if self.scheme == "midpoint":
-            c.interpolate(x, velocity, self._u_old)
-            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), self._half],
+            c.interpolate(x, fluid.state.velocity, self._u_start)
+            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_start, r(0.5 * dt_s), self._half],
                               a=r(0.5 * dt_s))
             where = self._half
-        else:
-            where = x
         sort = c.sort(where) if s.n_points else None  # for a sorted spreading: its weights serve J too
-        paired = self.scheme == "midpoint" and sort is not None
-        if paired:
-            for kept, q in zip(self._velocity_old, velocity):
-                wp.copy(kept, q)
-        elif self.scheme == "midpoint":
-            c.interpolate(where, velocity, self._u_old)
         c.spread(where, s.compute_forces(where), fluid.state.force, sort)
         fluid.enqueue_step(dt_s)
-        if paired:
-            c.interpolate_pair(sort, self._velocity_old, velocity, self._u_old, self._u_new)
-        else:
-            c.interpolate(where, velocity, self._u_new, sort)
-        if self.scheme == "midpoint":
-            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_old, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
-            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(0.5 * dt_s), x], a=r(0.5 * dt_s))
-        else:
-            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_new, r(dt_s), x], a=r(dt_s))
+        c.interpolate(where, self._velocity_moved, self._u_step, sort)
+        s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_step, r(dt_s), x], a=r(dt_s))
 
     def account_step(self, dt_s: float) -> None:
         self.fluid.account_step(dt_s)
@@ -400,7 +377,4 @@ class IBIntegrator:
 
     def point_velocity_numpy(self) -> np.ndarray:
         """The velocity (cm/s) the points moved with in the last step."""
-        u_new = self._u_new.numpy().astype(np.float64)
-        if self.scheme == "midpoint":
-            return 0.5 * (self._u_old.numpy().astype(np.float64) + u_new)
-        return u_new
+        return self._u_step.numpy().astype(np.float64)

@@ -27,6 +27,11 @@ from .poisson import PressureSolver
 AXES = ((0, 1, 2), (1, 0, 2), (2, 0, 1))  # (component, the other two)
 
 
+def face_strides(shape) -> wp.vec2i:
+    """The i and j strides (elements) of a C-ordered 3-D array of ``shape``: the flat kernels' layout."""
+    return wp.vec2i(shape[1] * shape[2], shape[2])
+
+
 def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
     """The a-faces (i, j, k) whose momentum stencil reads a ghost value (the layer at each wall of
     the box) or the solid (a cell within one of a solid cell on either side): those that
@@ -75,6 +80,7 @@ class FluidSolver:
             raise ConfigError("solid cells in a box without a lumen (a singular pressure system): not supported; "
                               "open an inlet or outlet lumen")
         self.flags = wp.array(flags, dtype=wp.uint8, device=device)
+        self._face_strides = mac.face_strides6(*(stride for a in range(3) for stride in face_strides(grid.face_shape(a))))
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
@@ -97,6 +103,7 @@ class FluidSolver:
             self._damping = tuple(wp.array(k.astype(self.np_real), dtype=self.real, device=device)
                                   for k in boundary.damping)
 
+        self.step_mean_velocity = None  # (u^n + u^{n+1}) / 2, once keep_step_mean_velocity asks for it
         self._record_launches()
 
     @classmethod
@@ -129,24 +136,44 @@ class FluidSolver:
         flags = self.flags.numpy()
         self._ghost_faces = [wp.array(ghost_faces(flags, a), dtype=wp.vec3i, device=self.device) for a in range(3)]
         self._momentum = []
+        flat = lambda arrays: [x.flatten() for x in arrays]  # noqa: E731  (views: the interior kernels index flat)
+        set_each_step = [placeholder] * 3  # adv_new_weight, adv_old_weight, dt
+        constants = [r(1.0 / h), r(self.nu), r(1.0 / self.rho)]
         for a, b, c in AXES:
-            terms = [state.force[a], self._damping[a], use_damping, self._adv_prev[a], placeholder, placeholder,
-                     placeholder, r(1.0 / h), r(self.nu), r(1.0 / self.rho), self._q_star[a]]
+            interior = [*flat((q[a], q[b], q[c])), a, b, c, self.n,
+                        *(face_strides(self.grid.face_shape(d)) for d in (a, b, c)), self.flags,
+                        *flat((state.force[a], self._damping[a])), use_damping, self._adv_prev[a].flatten(),
+                        *set_each_step, *constants, self._q_star[a].flatten()]
+            ghost = [self._ghost_faces[a], q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi, self.flags,
+                     state.force[a], self._damping[a], use_damping, self._adv_prev[a], *set_each_step, *constants,
+                     self._q_star[a]]
             self._momentum.append(wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device,
-                                            record_cmd=True, inputs=[q[a], q[b], q[c], a, b, c, self.n, self.flags,
-                                                                     *terms]))
+                                            record_cmd=True, inputs=interior))
             self._momentum.append(wp.launch(mac.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
-                                            device=self.device, record_cmd=True,
-                                            inputs=[self._ghost_faces[a], q[a], q[b], q[c], a, b, c, self.n,
-                                                    self.lumen_lo, self.lumen_hi, self.flags, *terms]))
+                                            device=self.device, record_cmd=True, inputs=ghost))
         self._rhs = wp.launch(mac.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
-                              inputs=[*self._q_star, self.n, self.lumen_lo, self.lumen_hi, placeholder,
-                                      self.lumen_pressure, self.poisson.rhs])
+                              inputs=[*flat(self._q_star), self.n, self._face_strides, self.lumen_lo, self.lumen_hi,
+                                      placeholder, self.lumen_pressure, self.poisson.rhs])
+        self._record_projection()
+
+    def _record_projection(self) -> None:
+        mean = self.step_mean_velocity or (wp.zeros(1, dtype=self.real, device=self.device),) * 3
         self._project = [
             wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[self._q_star[a], a, self.n, self.lumen_lo, self.lumen_hi, self.flags, state.pressure,
-                              self.lumen_pressure, placeholder, state.velocity[a]])
+                      inputs=[self._q_star[a].flatten(), a, self.n, face_strides(self.grid.face_shape(a)),
+                              self.lumen_lo, self.lumen_hi, self.flags, self.poisson.solution, self.lumen_pressure,
+                              self.real(0.0), int(self.step_mean_velocity is not None), mean[a].flatten(),
+                              self.state.velocity[a].flatten()])
             for a in range(3)]
+
+    def keep_step_mean_velocity(self) -> tuple[wp.array, wp.array, wp.array]:
+        """From now on each step also leaves (u^n + u^{n+1}) / 2 on the faces (these 3 arrays,
+        written by the projection from the velocity it replaces: 8 bytes a face more than the
+        projection alone, no copy of u^n). The midpoint rule's point update interpolates it."""
+        if self.step_mean_velocity is None:
+            self.step_mean_velocity = tuple(wp.zeros_like(q) for q in self.state.velocity)
+            self._record_projection()
+        return self.step_mean_velocity
 
     def max_stable_dt(self) -> float:
         """The explicit viscous limit h^2 / (6 nu) (infinite for an inviscid fluid)."""
@@ -231,5 +258,6 @@ class FluidSolver:
     def divergence_numpy(self) -> np.ndarray:
         div = wp.zeros(self.grid.shape, dtype=self.real, device=self.device)
         wp.launch(mac.divergence, dim=self.grid.shape, device=self.device,
-                  inputs=[*self.state.velocity, self.real(1.0 / self.grid.h_cm), div])
+                  inputs=[*(q.flatten() for q in self.state.velocity), self._face_strides,
+                          self.real(1.0 / self.grid.h_cm), div])
         return div.numpy().astype(np.float64)
