@@ -36,21 +36,21 @@ from ._overloads import declare_real_overloads
 
 
 @wp.func
-def shifted(idx: wp.vec3i, d: int, s: int):
-    out = idx
-    out[d] = out[d] + s
-    return out
-
-
-@wp.func
 def unit(a: int, d: int):
     return wp.where(a == d, 1, 0)
 
 
 @wp.func
+def shifted(idx: wp.vec3i, d: int, s: int):
+    """idx moved by s along axis d (built component by component: a vector indexed by a run-time d
+    lives in local memory on the GPU)."""
+    return wp.vec3i(idx[0] + unit(d, 0) * s, idx[1] + unit(d, 1) * s, idx[2] + unit(d, 2) * s)
+
+
+@wp.func
 def sample(q: wp.array3d(dtype=Any), axis: int, idx: wp.vec3i, n: wp.vec3i):
     """Value of the face component stored in ``q`` (normal ``axis``) at face index ``idx``, with ghosts."""
-    sign = type(q[0, 0, 0])(1.0)
+    sign = q.dtype(1.0)
     out = idx
     for d in range(3):
         if d == axis:
@@ -437,7 +437,7 @@ def z_plane_fluxes(w: wp.array3d(dtype=Any), planes: wp.vec3i, masks: wp.array3d
     faces, the block adds the sums, one add a plane (the same-address atomics of one thread a face
     took 10 us a plane on the GPU)."""
     n, lane = wp.tid()
-    k = planes[n]
+    k = along(n, planes[0], planes[1], planes[2])
     ny = masks.shape[2]
     total = wp.float64(0.0)
     for e in range(lane, masks.shape[1] * ny, wp.block_dim()):
