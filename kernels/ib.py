@@ -439,18 +439,19 @@ def spread_gather(
 # Chunked spreading: atomic adds, but one a face of a thread's window instead of one a contribution.
 # The points are sorted by cell as for the gather (z fastest), and one thread takes CHUNK consecutive
 # sorted points, one component and one x face of their 6-face x window. It sums their contributions
-# in registers over a window of 6 y faces by WINDOW_Z z faces anchored at a cell: that cell's column,
-# cells anchor .. anchor + WINDOW_Z - 6 along z (a point in cell c reaches faces c - 2 .. c + 3). A
-# point outside the window adds the window to the grid (one atomic a nonzero face) and anchors a new
-# one. Sorted along z, a chunk of the tube's wall (a column of cells with ~4 points each) fits in one
-# or two windows: ~6x fewer atomics than ``spread`` on the fine valve (counted from its model).
+# in registers over the 6 y by 6 z faces of one cell's window (a point in cell c reaches faces
+# c - 2 .. c + 3), the window sliding up the column with the points: at each step up a cell its
+# lowest z row is complete (no later point reaches it) and goes to the grid, one atomic a nonzero
+# face. A point in another column, or 6 or more cells higher, adds the whole window and starts a
+# new one. Sorted along z, a chunk of the tube's wall (a column of cells with ~4 points each) adds
+# each face it reaches about once.
 CHUNK = wp.constant(32)
-WINDOW_Z = wp.constant(12)
 
 
 @wp.func
-def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: wp.vec3i):
-    """f += the window ``acc`` anchored at cell key ``anchor``, the x face ``di`` of its window."""
+def add_rows(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: wp.vec3i, rows: int):
+    """f += the first ``rows`` z rows of the window ``acc`` (faces c - 2 .. c + 3 of the cell c with key
+    ``anchor``), at the x face ``di`` of the window."""
     corner = window_corner(anchor, bins)
     i = corner[0] + di
     if i < 0 or i >= f.shape[0]:
@@ -459,9 +460,9 @@ def add_window(acc: Any, f: wp.array3d(dtype=Any), anchor: int, di: int, bins: w
         j = corner[1] + dj
         if j >= 0 and j < f.shape[1]:
             row = f[i, j]
-            for m in range(WINDOW_Z):
+            for m in range(6):
                 k = corner[2] + m
-                if acc[dj, m] != f.dtype(0.0) and k >= 0 and k < row.shape[0]:
+                if m < rows and acc[dj, m] != f.dtype(0.0) and k >= 0 and k < row.shape[0]:
                     wp.atomic_add(row, k, acc[dj, m])
 
 
@@ -482,32 +483,36 @@ def spread_chunked(
     chunk, a, di = wp.tid()
     f = component(a, f_u, f_v, f_w)
     discard = bins[0] * bins[1] * bins[2]
-    acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
-    wz = wp.vector(length=WINDOW_Z, dtype=f.dtype)
+    acc = wp.matrix(shape=(6, 6), dtype=f.dtype)
+    wz = wp.vector(length=6, dtype=f.dtype)
     anchor = int(-1)
     for q in range(chunk * CHUNK, wp.min(chunk * CHUNK + CHUNK, count)):
         key = keys[q]
         if key == discard:
             break  # the discard bin sorts last
-        dz = key - anchor
-        if anchor < 0 or key / bins[2] != anchor / bins[2] or dz > WINDOW_Z - 6:
-            if anchor >= 0:
-                add_window(acc, f, anchor, di, bins)
-                acc = wp.matrix(shape=(6, WINDOW_Z), dtype=f.dtype)
+        if anchor >= 0 and (key / bins[2] != anchor / bins[2] or key - anchor >= 6):
+            add_rows(acc, f, anchor, di, bins, 6)
+            acc = wp.matrix(shape=(6, 6), dtype=f.dtype)
+            anchor = -1
+        if anchor < 0:
             anchor = key
-            dz = 0
+        while anchor < key:  # up a cell: the lowest row is complete
+            add_rows(acc, f, anchor, di, bins, 1)
+            for dj in range(6):
+                for m in range(5):
+                    acc[dj, m] = acc[dj, m + 1]
+                acc[dj, 5] = f.dtype(0.0)
+            anchor += 1
         wx = f.dtype(weights[a, di, q]) * f.dtype(values[a, q])
         if wx != f.dtype(0.0):
-            for m in range(WINDOW_Z):
-                wz[m] = f.dtype(0.0)
-                if m >= dz and m < dz + 6:
-                    wz[m] = f.dtype(weights[a, 12 + m - dz, q])
+            for m in range(6):
+                wz[m] = f.dtype(weights[a, 12 + m, q])
             for dj in range(6):
                 wxy = wx * f.dtype(weights[a, 6 + dj, q])
-                for m in range(WINDOW_Z):
+                for m in range(6):
                     acc[dj, m] = acc[dj, m] + wxy * wz[m]
     if anchor >= 0:
-        add_window(acc, f, anchor, di, bins)
+        add_rows(acc, f, anchor, di, bins, 6)
 
 
 @wp.kernel

@@ -64,19 +64,23 @@ def test_chunked_spread_of_crowded_columns_equals_the_atomic_spread(device, prec
     columns = np.array([[2, 3], [2, 4], [6, 1], [0, 0], [8, 6], [4, 4]])
     per_column = ibk.CHUNK - 7
     cells = np.concatenate([np.column_stack([np.repeat(c[None], per_column, 0),
-                                             rng.integers(-2, GRID.shape[2] + 2, per_column)]) for c in columns])
+                                             rng.integers(-2, GRID.shape[2] + 2, per_column)]) for c in columns]
+                           + [[[5, 2, -2], [5, 2, 4], [5, 2, 10]]])  # a sparse column: steps of 6 cells
     inside = np.array(GRID.origin_cm) + (cells + rng.random(cells.shape)) * GRID.h_cm
     far = np.array(GRID.origin_cm) + np.array([[-6.0, 1.5, 2.5], [1.5, 40.0, 2.5]]) * GRID.h_cm  # discarded
     points = np.concatenate([inside, far])
     forces = rng.standard_normal(points.shape)
     _, atomic = _spread("atomic", "IB_5", precision, points, forces, device)
     _, chunked = _spread("chunked", "IB_5", precision, points, forces, device)
-    # the scene exercises what it should: in the sorted order (cells, z fastest), chunks that hold
-    # a column's points over more z cells than a window, and cells of several points
+    # the scene exercises what it should: in the sorted order (cells, z fastest), chunks whose window
+    # slides up a column over more cells than a window spans, steps of 6 cells or more (a new
+    # window), and cells of several points
     key = np.sort((cells[:, 0] * 100 + cells[:, 1]) * 100 + cells[:, 2])
     chunks = [key[q:q + ibk.CHUNK] for q in range(0, len(key), ibk.CHUNK)]
     spans = [max(np.ptp(c[c // 100 == column]) for column in np.unique(c // 100)) for c in chunks]
-    assert sum(span > ibk.WINDOW_Z - 6 for span in spans) >= 2
+    assert sum(span > 6 for span in spans) >= 2
+    steps = np.concatenate([np.diff(c[c // 100 == column]) for c in chunks for column in np.unique(c // 100)])
+    assert np.count_nonzero(steps >= 6) >= 2 and np.count_nonzero((steps > 0) & (steps < 6)) > 10
     assert np.count_nonzero(np.diff(key) == 0) > len(key) // 4
     for a in range(3):
         scale = np.abs(atomic[a]).max()
