@@ -13,10 +13,14 @@
 #    benchmarks/step_profile.py of that version, 40 steps, outlet every step; the fine model is
 #    built once (in the background, 35-90 s on 16 cores) and read by both;
 # 2. coarse: the same for configs/zebrafish_coarse.toml (the IB tube, chunked spreading);
+#    fine_k10: the newer version alone on the fine scene with the outlet every 10 steps (its step as
+#    blocks of 10, one graph a block);
 # 3. bench: `python -m zfwarp.bench --device cuda` of the newer version (every kernel row, the
 #    phases, the fraction of the copy's bandwidth);
 # 4. agreement: the float64 agreement scene's 200 steps (atomic and chunked spreading) of the newer
-#    version, for comparison with its CPU runs (benchmarks/cpu_gpu_agreement.py compare).
+#    version, for comparison with its CPU runs (benchmarks/cpu_gpu_agreement.py compare);
+# 5. coarse_mask_run: the newer version's simulate of configs/zebrafish_coarse_mask.toml, two
+#    cycles, its summary and log into OUT_DIR/coarse_mask_two_cycles.
 # Each version compiles its own kernels the first time (tens of seconds a module on a fresh machine).
 set -u
 OUT=${1:?usage: bash benchmarks/gpu_ab_window.sh OUT_DIR OLD_SITE [STAGES]}
@@ -58,6 +62,14 @@ if stage profile; then
   [ -f $SCENES/fine/model.h5 ] && profile $SCENES/fine_chunked.toml fine
 fi
 stage coarse && profile configs/zebrafish_coarse.toml coarse
+if stage fine_k10 && [ ! -f "$OUT/profile_fine_k10_new.json" ]; then
+  while [ ! -f $SCENES/fine/model.h5 ] && left 300; do sleep 3; done
+  sed 's/^parameters = "derived"/parameters = "derived"\nupdate_every_steps = 10/; s/^name = "fine_chunked"/name = "fine_chunked_k10"/' \
+    $SCENES/fine_chunked.toml > $SCENES/fine_chunked_k10.toml
+  timeout 150 python3 -P benchmarks/step_profile.py --config $SCENES/fine_chunked_k10.toml --device cuda --steps 40 \
+    --json "$OUT/profile_fine_k10_new.json" 2>&1 | grep -v Warn | head -3 | cut -c1-400
+  echo "fine_k10 new done t=$SECONDS s"
+fi
 
 if stage bench && left 360; then
   timeout $((590 - SECONDS)) python3 -P -m zfwarp.bench --device cuda --repeat 20 --json "$OUT/bench_cuda.json" \
@@ -75,3 +87,14 @@ for s in atomic chunked; do
     "$OUT/agree_gpu_$s.npz" 2>&1 | tail -6
 done
 echo "t=$SECONDS s"
+
+if stage coarse_mask_run && left 300; then
+  RUN=/tmp/zfwarp_ab_runs/coarse_mask_two_cycles
+  timeout $((590 - SECONDS)) python3 -P -m zfwarp.simulate --config configs/zebrafish_coarse_mask.toml --device cuda \
+    --out $RUN --no-pictures --no-progress --overwrite > $SCENES/coarse_mask_run.log 2>&1
+  echo "coarse_mask_run rc=$? t=$SECONDS s"
+  mkdir -p "$OUT/coarse_mask_two_cycles"
+  cp $RUN/summary.json "$OUT/coarse_mask_two_cycles/" 2>/dev/null
+  grep -v Warn $SCENES/coarse_mask_run.log > "$OUT/coarse_mask_two_cycles/simulate_log.txt"
+  tail -30 "$OUT/coarse_mask_two_cycles/simulate_log.txt"
+fi

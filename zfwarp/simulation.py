@@ -33,7 +33,8 @@ from .fluid.solver import FluidSolver
 from .kernels import arrays, mac
 from .units import mmhg_to_dyn_cm2
 
-FLUX_BLOCK_CUDA = 256  # threads a plane of the fluxes' reduction
+FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
+FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane: 40 us for the fine scene's three, H100)
 
 
 class ConstantInlet:
@@ -164,11 +165,11 @@ class Simulation:
         self._flux_planes = wp.vec3i(0, self.valve_plane, grid.shape[2])
         masks = (self.fluid.boundary.lumen_lo, self._ring_mask(), self.fluid.boundary.lumen_hi)
         self._flux_masks = wp.array(np.stack(masks).astype(np.int32), dtype=wp.int32, device=device)
-        block = FLUX_BLOCK_CUDA if wp.get_device(device).is_cuda else 1
-        self._flux_launch = wp.launch(mac.z_plane_fluxes, dim=(3, block), block_dim=block, device=device,
+        block, blocks = (FLUX_BLOCK_CUDA, FLUX_BLOCKS_CUDA) if wp.get_device(device).is_cuda else (1, 1)
+        self._flux_launch = wp.launch(mac.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, device=device,
                                       record_cmd=True, inputs=[self.fluid.state.velocity[2], self._flux_planes,
                                                                self._flux_masks, wp.float64(grid.h_cm ** 2),
-                                                               self._fluxes])
+                                                               blocks * block, self._fluxes])
         self.last = StepRecord(0, self.inlet.pressure_dyn_cm2(0.0), self.outlet.outlet_pressure_dyn_cm2(),
                                0.0, 0.0, 0.0)
 
