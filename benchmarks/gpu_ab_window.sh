@@ -14,7 +14,7 @@
 #    built once (in the background, 35-90 s on 16 cores) and read by both;
 # 2. coarse: the same for configs/zebrafish_coarse.toml (the IB tube, chunked spreading);
 #    fine_k10: the newer version alone on the fine scene with the outlet every 10 steps (its step as
-#    blocks of 10, one graph a block);
+#    blocks of 10, one graph a block), whatever the scene file ships;
 # 3. bench: `python -m zfwarp.bench --device cuda` of the newer version (every kernel row, the
 #    phases, the fraction of the copy's bandwidth);
 # 4. agreement: the float64 agreement scene's 200 steps (atomic and chunked spreading) of the newer
@@ -64,7 +64,7 @@ fi
 stage coarse && profile configs/zebrafish_coarse.toml coarse
 if stage fine_k10 && [ ! -f "$OUT/profile_fine_k10_new.json" ]; then
   while [ ! -f $SCENES/fine/model.h5 ] && left 300; do sleep 3; done
-  sed 's/^parameters = "derived"/parameters = "derived"\nupdate_every_steps = 10/; s/^name = "fine_chunked"/name = "fine_chunked_k10"/' \
+  sed '/^update_every_steps/d; s/^parameters = "derived"/parameters = "derived"\nupdate_every_steps = 10/; s/^name = "fine_chunked"/name = "fine_chunked_k10"/' \
     $SCENES/fine_chunked.toml > $SCENES/fine_chunked_k10.toml
   timeout 150 python3 -P benchmarks/step_profile.py --config $SCENES/fine_chunked_k10.toml --device cuda --steps 40 \
     --json "$OUT/profile_fine_k10_new.json" 2>&1 | grep -v Warn | head -3 | cut -c1-400
