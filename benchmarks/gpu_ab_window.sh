@@ -34,7 +34,7 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/card.txt"
 OLD_PATH="$(cd "$OLD_SITE" && pwd):${PYTHONPATH:-}"
 
-if stage profile && [ ! -f $SCENES/fine/model.h5 ] && ! pgrep -f "build_valve --config configs/zebrafish.toml" > /dev/null; then
+if { stage profile || stage fine_k10; } && [ ! -f $SCENES/fine/model.h5 ] && ! pgrep -f "build_valve --config configs/zebrafish.toml" > /dev/null; then
   (nice -n 10 python3 -P -m zfwarp.build_valve --config configs/zebrafish.toml --out $SCENES/fine --no-pictures \
     > $SCENES/build.log 2>&1 &)
 fi
