@@ -149,3 +149,24 @@ def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block, 
     scale = max(abs(start) + 0.25 * float(np.abs(w[:, :, k] * m).sum())
                 for start, k, m in zip((1.0, -2.0, 3.0), planes, masks))
     np.testing.assert_allclose(out.numpy(), expected, rtol=0, atol=1e-14 * scale)
+
+
+def test_a_kept_step_mean_is_the_mean_of_the_velocities_before_and_after_each_step(device):
+    """FluidSolver.keep_step_mean_velocity: after each step, (u^n + u^{n+1}) / 2 on every face (walls,
+    lumens, interior), in float64 exactly as numpy forms it; the step itself unchanged by keeping it."""
+    lo, hi = _lumens()
+    make = lambda: FluidSolver(GRID, FluidBoundary(lo, hi), 1.0, 0.04, "float64", device,  # noqa: E731
+                               PressureSolverConfig(rtol=1e-12))
+    plain, kept = make(), make()
+    mean = kept.keep_step_mean_velocity()
+    assert kept.keep_step_mean_velocity() is mean  # asked again: the same arrays
+    dt = 0.2 * GRID.h_cm ** 2 / (6 * 0.04)
+    for step in range(3):
+        before = kept.velocity_numpy()
+        plain.step(dt, 300.0 * (step + 1), 0.0)
+        kept.step(dt, 300.0 * (step + 1), 0.0)
+        after = kept.velocity_numpy()
+        assert np.abs(after[2]).max() > 0  # the flow has started
+        for a in range(3):
+            np.testing.assert_array_equal(mean[a].numpy(), 0.5 * (before[a] + after[a]))
+            np.testing.assert_array_equal(after[a], plain.velocity_numpy()[a])
