@@ -330,6 +330,7 @@ class IBIntegrator:
         self._half = structure.new_points()
         self._u_start = structure.new_points()  # J(X^n) u^n (midpoint)
         self._u_step = structure.new_points()  # the velocity the points move with over the step
+        # the face velocity the points move with: the step's mean (midpoint) or u^{n+1} (Euler)
         self._velocity_moved = (fluid.keep_step_mean_velocity() if scheme == "midpoint" else fluid.state.velocity)
         self.time_s = 0.0
 

@@ -80,7 +80,7 @@ class FluidSolver:
             raise ConfigError("solid cells in a box without a lumen (a singular pressure system): not supported; "
                               "open an inlet or outlet lumen")
         self.flags = wp.array(flags, dtype=wp.uint8, device=device)
-        self._face_strides = mac.face_strides6(*(stride for a in range(3) for stride in face_strides(grid.face_shape(a))))
+        self._face_strides = mac.face_strides6(*(s for a in range(3) for s in face_strides(grid.face_shape(a))))
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
