@@ -26,9 +26,7 @@ from pathlib import Path
 from .cli import run
 from .cluster import add_arguments, as_completed, client_for
 from .errors import ConfigError
-from .study_spec import load_study
-
-MARKER = "study.json"
+from .study_spec import RESULTS_FILE, load_study, stored_rows
 
 
 def _parse(argv):
@@ -52,7 +50,7 @@ def _open_dir(out: Path, kind: str, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        marker = out / MARKER
+        marker = out / RESULTS_FILE
         earlier = json.loads(marker.read_text()).get("kind") if marker.is_file() else None
         if earlier != kind:
             raise ConfigError(f"--out {out}: already holds {'a ' + earlier + ' study' if earlier else 'other files'}; "
@@ -60,8 +58,8 @@ def _open_dir(out: Path, kind: str, overwrite: bool) -> None:
     if out.is_dir() and overwrite:
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    if not (out / MARKER).is_file():
-        (out / MARKER).write_text(json.dumps({"kind": kind}))
+    if not (out / RESULTS_FILE).is_file():
+        (out / RESULTS_FILE).write_text(json.dumps({"kind": kind}))
 
 
 # --- accuracy -----------------------------------------------------------------------------------------
@@ -264,7 +262,7 @@ def _accuracy(study, out: Path, args) -> int:
     summary = {"kind": "accuracy", "study_file": study.source, "description": study.description,
                "reference": study.reference, "window_s": list(study.window_s),
                "wall_time_s": round(time.perf_counter() - started, 2), "rows": rows}
-    (out / MARKER).write_text(json.dumps(summary, indent=1, default=str))
+    (out / RESULTS_FILE).write_text(json.dumps(summary, indent=1, default=str))
     accuracy_chart(out / "study.png", study, rows)
     for r in rows:
         err = r.get("q_l2_error")
@@ -367,8 +365,8 @@ def stability_chart(path: Path, study, rows: list[dict]) -> None:
         right.annotate(f"paper {dt:.0e} s at {h:g} um", (h, dt), textcoords="offset points", xytext=(9, -4), fontsize=8)
     ones = [r for r in rows if r["value"] == 1.0 and r["stable_dt_s"]]
     drawn = [(f"this study ({Path(study.source).name})", ones)] + [
-        (f"{d.name}", [r for r in json.loads((d / MARKER).read_text())["rows"]
-                       if r.get("value") == 1.0 and r.get("stable_dt_s")]) for d in study.also]
+        (f"{d.name}", [r for r in stored_rows(d) or [] if r.get("value") == 1.0 and r.get("stable_dt_s")])
+        for d in study.also]
     for (name, group), marker in zip(drawn, "oD^v<>"):
         if not group:
             continue
@@ -426,7 +424,7 @@ def _stability(study, out: Path, args) -> int:
             print(f"on {where}", flush=True)
             rows = run_stability(study, out, client)
     _write_csv(out / "stability.csv", rows)
-    (out / MARKER).write_text(json.dumps({"kind": "stability", "study_file": study.source,
+    (out / RESULTS_FILE).write_text(json.dumps({"kind": "stability", "study_file": study.source,
                                           "description": study.description, "window_s": list(study.window_s),
                                           "axis": study.axis, "wall_time_s": round(time.perf_counter() - started, 2),
                                           "paper_points": PAPER_DT, "rows": rows}, indent=1))

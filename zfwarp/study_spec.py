@@ -53,6 +53,7 @@ from .scene import load_scene
 from .sweep_spec import Point, _flatten, key_type, make_point, put
 
 KINDS = ("accuracy", "stability")
+RESULTS_FILE = "study.json"  # what a study writes into its output directory (zfwarp/study.py)
 _TOP = {"accuracy": {"kind", "scene", "description", "reference", "window_s", "device", "set", "variants", "runs",
                      "time_margin", "error_margin", "baseline"},
         "stability": {"kind", "scene", "description", "window_s", "device", "set", "axis", "dt", "points", "also"}}
@@ -305,23 +306,27 @@ def _stability_points(points, base: dict, where: str) -> tuple[StabilityPoint, .
     return tuple(out)
 
 
+def stored_rows(directory: Path) -> list | None:
+    """The result rows a study wrote into ``directory`` (its RESULTS_FILE), None where there are none."""
+    found = directory / RESULTS_FILE
+    try:
+        rows = json.loads(found.read_text()).get("rows") if found.is_file() else None
+    except (ValueError, AttributeError):
+        rows = None
+    return rows if isinstance(rows, list) else None
+
+
 def _also(dirs, path: Path) -> tuple[Path, ...]:
     """``also = ["DIR", ...]``: result directories of other stability studies (relative to the study
     file), whose measured points the map shows beside this study's (their own search and scene)."""
     where = f"{path} also"
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
         raise ConfigError(f"{where} = {dirs!r}: expected a list of result directories")
-    out = []
     for d in dirs:
-        found = path.parent / d / "study.json"
-        try:
-            rows = json.loads(found.read_text()).get("rows") if found.is_file() else None
-        except (ValueError, AttributeError):
-            rows = None
-        if not isinstance(rows, list):
-            raise ConfigError(f"{where}: {d!r} holds no stability study's results (no {found} with rows)")
-        out.append(path.parent / d)
-    return tuple(out)
+        if stored_rows(path.parent / d) is None:
+            raise ConfigError(f"{where}: {d!r} holds no stability study's results "
+                              f"(no {path.parent / d / RESULTS_FILE} with rows)")
+    return tuple(path.parent / d for d in dirs)
 
 
 def with_dt(table: dict, dt_s: float, where: str) -> Point:
