@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..units import DYN_CM2_PER_MMHG, ML_PER_NL
 from .rcr import PAPER_INPUTS, RCRParameters, derive_rcr_parameters
 from .waveform import DEFAULT_RADIUS_S, DEFAULT_TERMS, FourierWaveform, waveform_from_trace
@@ -205,7 +206,7 @@ def csv_text(prm: ReconstructionParameters, numbers: dict, dt_s: float = 5e-4) -
         "#   smoothed peak = 2.08 + 0.62 mmHg, closing load = 0.925 mmHg, stroke volume = 266 nl.",
         "# Shape parameters (see the module's docstring):",
     ]
-    lines += [f"#   {k} = {v:.6g}" for k, v in fields.items()]
+    lines += [f"#   {k} = {v:.9g}" for k, v in fields.items()]
     lines += [f"#   p_ed_mmhg = {prm.p_ed_mmhg:.6g}", "# Companion-model results (smoothed P_V; target in brackets):"]
     for key, value in numbers.items():
         target = TARGETS.get(key)
@@ -216,6 +217,23 @@ def csv_text(prm: ReconstructionParameters, numbers: dict, dt_s: float = 5e-4) -
     lines += [f"{ti:.6f},{pi:.6f}" for ti, pi in zip(t, p)]
     return "\n".join(lines) + "\n"
 
+
+def read_parameters(path) -> ReconstructionParameters:
+    """The shape parameters a curve written by ``csv_text`` names in its header (to the digits it gives)."""
+    if not Path(path).is_file():
+        raise ConfigError(f"{path}: no such curve (expected a ventricular-pressure CSV with its shape parameters)")
+    names = {f.name for f in dataclasses.fields(ReconstructionParameters)}
+    found = {}
+    for line in Path(path).read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        name, _, value = line[1:].strip().partition(" = ")
+        if name in names:
+            found[name] = float(value)
+    if not found:
+        raise ConfigError(f"{path}: no shape parameters in its header (expected a curve written by "
+                          "zfwarp.boundary.reconstruction or zfwarp.boundary.surrogate)")
+    return dataclasses.replace(SHIPPED, **found)
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m zfwarp.boundary.reconstruction",

@@ -27,12 +27,19 @@ Why not both exactly: in a periodic state the Windkessel's mean pressure is R_d 
 in a state that repeats. The other metrics (Q_max, Q_mean, P_Ao min, gradients, mechanics) stay
 the validation, as the issue asks; they come from the FSI run with the calibrated curve, not
 from this surrogate, which lacks the valve's opening dynamics and the fluid's inertia.
+
+``--cycle 2 --method minimax --source-waveform CURVE`` calibrates for scenes reported on their
+second cycle instead (docs/boundary.md section 4b): the law is fitted to the run's second cycle,
+each metric's surrogate value is corrected by the ratio run / surrogate at the run's own curve, and
+p_sys, t_relax and t_peak move until the worst relative miss of the eight flow and pressure metrics
+(MINIMAX_KEYS) is as small as it gets.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -65,18 +72,19 @@ class ValveLaw:
         return dp * dp / (self.r0_dyn_s_cm5 * dp + self.c_dyn2_s_cm7)
 
 
-def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, first_cycle_s: float) -> ValveLaw:
-    """Least squares in Q over the forward flow of the first cycle (first_cycle_s long); the closing
-    volume is the backflow between the end of forward flow and closure, R_close = dP / Q at the
-    backflow's peak."""
+def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, cycle_s: float, cycle: int = 0) -> ValveLaw:
+    """Least squares in Q over the forward flow of one cycle (``cycle`` counts from 0, each cycle_s
+    long); the closing volume is the backflow between the end of forward flow and closure, R_close =
+    dP / Q at the backflow's peak."""
     from scipy.optimize import least_squares
 
     t, q = np.asarray(t_s, float), np.asarray(q_valve_ml_s, float)
     dp = (np.asarray(p_v_mmhg, float) - np.asarray(p_ao_mmhg, float)) * DYN_CM2_PER_MMHG
-    first = t < first_cycle_s
-    if not first.any() or q[first].max() <= 0.0:
-        raise ConfigError("the time series has no forward flow in its first cycle: nothing to fit a valve law to")
-    use = first & (q > FIT_FLOW_FRACTION * q[first].max()) & (dp > 0.0)
+    window = (t >= cycle * cycle_s) & (t < (cycle + 1) * cycle_s)
+    if not window.any() or q[window].max() <= 0.0:
+        raise ConfigError(f"the time series has no forward flow in its cycle {cycle + 1}: nothing to fit a valve "
+                          "law to")
+    use = window & (q > FIT_FLOW_FRACTION * q[window].max()) & (dp > 0.0)
     scale = np.array([1e5, 1e7])
 
     def residual(x):
@@ -84,13 +92,14 @@ def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, first_cycle_s: float) 
         return (law.forward_ml_s(dp[use]) - q[use]) * 1e3
 
     fit = least_squares(residual, [1.0, 1.0], bounds=([1e-3, 0.0], [np.inf, np.inf]))
-    peak = int(np.argmax(np.where(first, q, -np.inf)))
-    after = np.flatnonzero(first & (np.arange(len(t)) > peak) & (q < 0.0))
+    peak = int(np.argmax(np.where(window, q, -np.inf)))
+    after = np.flatnonzero(window & (np.arange(len(t)) > peak) & (q < 0.0))
     if not after.size:
-        raise ConfigError("the time series' first cycle has no backflow after its peak: the valve never closed")
+        raise ConfigError(f"the time series' cycle {cycle + 1} has no backflow after its peak: the valve never "
+                          "closed")
     start = after[0]
-    ends = np.flatnonzero(first & (np.arange(len(t)) > start) & (q >= 0.0))
-    end = ends[0] if ends.size else int(np.flatnonzero(first)[-1])
+    ends = np.flatnonzero(window & (np.arange(len(t)) > start) & (q >= 0.0))
+    end = ends[0] if ends.size else int(np.flatnonzero(window)[-1])
     back = slice(start, end)
     volume = float(-np.sum(0.5 * (q[back][1:] + q[back][:-1]) * np.diff(t[back])))
     lowest = start + int(np.argmin(q[back]))
@@ -153,6 +162,53 @@ def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None
     return best, surrogate_metrics(best, law, rcr)
 
 
+#: The second-cycle flow and pressure metrics that issue 5 holds to 15% of the paper's.
+MINIMAX_KEYS = ("stroke_volume_nl", "q_max_ul_s", "q_mean_ul_s", "p_ao_min_mmhg", "p_ao_max_mmhg",
+                "p_ao_mean_mmhg", "gradient_peak_mmhg", "gradient_mean_mmhg")
+#: What the minimax calibration moves: the peak, the end of relaxation and the time to the peak.
+MINIMAX_PARAMETERS = ("p_sys_mmhg", "t_relax_s", "t_peak_s")
+#: Each parameter's starting grid, as factors of the source curve's value.
+GRID_FACTORS = (0.6, 0.8, 1.0, 1.2)
+
+
+def calibrate_minimax(law: ValveLaw, source: reconstruction.ReconstructionParameters, run_metrics: dict,
+                      rcr=None, names=MINIMAX_PARAMETERS):
+    """The waveform parameters ``names`` that make the worst of the second cycle's MINIMAX_KEYS as
+    close to the paper's as it can be, judged by the surrogate corrected toward the FSI.
+
+    ``law`` is fitted to the run's second cycle, ``source`` is the curve that drove the run and
+    ``run_metrics`` its second-cycle metrics: the correction is the ratio run / surrogate of each
+    metric at ``source``, held fixed as the curve moves (the surrogate's own misses, a few per cent
+    for a law fitted to the same cycle). Returns the parameters, the corrected predictions and the
+    corrections. A coarse grid picks the starts of a Nelder-Mead search on the worst relative miss.
+    """
+    from scipy.optimize import minimize
+
+    start = surrogate_metrics(source, law, rcr)
+    correction = {k: run_metrics[k] / start[k] for k in MINIMAX_KEYS}
+
+    def with_x(x):
+        return dataclasses.replace(source, **{n: float(v) for n, v in zip(names, x)})
+
+    def predicted(prm):
+        m = surrogate_metrics(prm, law, rcr)
+        return {k: m[k] * correction[k] for k in MINIMAX_KEYS}
+
+    def worst(x):
+        prm = with_x(x)
+        if prm.t_peak_s < 0.02 or prm.t_relax_s < prm.t_peak_s + 0.02 or prm.p_sys_mmhg < prm.p_dia_mmhg + 0.5:
+            return np.inf
+        return max(abs(v / PAPER_VALUES[k] - 1.0) for k, v in predicted(prm).items())
+
+    x0 = np.array([getattr(source, n) for n in names])
+    grid = [x0 * np.array(f) for f in itertools.product(GRID_FACTORS, repeat=len(names))]
+    starts = sorted(grid, key=worst)[:3]
+    best = min((minimize(worst, x, method="Nelder-Mead", options=dict(xatol=1e-5, fatol=1e-6)) for x in starts),
+               key=lambda r: r.fun)
+    prm = with_x(best.x)
+    return prm, predicted(prm), correction
+
+
 def _read_series(path: Path) -> dict:
     import h5py
 
@@ -165,33 +221,62 @@ def _read_series(path: Path) -> dict:
         return {k: f[k][:] for k in ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_valve_ml_s")}
 
 
-def header_lines(law: ValveLaw, source: str, prm, numbers: dict) -> list[str]:
+def header_lines(law: ValveLaw, source: str, cycle: int, prm, moved, numbers: dict, correction=None) -> list[str]:
+    """The CSV header's account of a calibration: the fitted law, what moved, what the surrogate gives."""
+    moved_text = ", ".join(f"{name} = {getattr(prm, name):.9g}" for name in moved)
     lines = [f"# CALIBRATED against the FSI (zfwarp/boundary/surrogate.py) from {source}:",
-             f"#   valve law fitted to its first cycle: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
+             f"#   valve law fitted to its cycle {cycle + 1}: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
              f"dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
              f"{law.closing_resistance_dyn_s_cm5:.4g} dyn s/cm^5 for {law.closing_volume_ml * 1e6:.3g} nl",
-             f"#   moved: p_sys_mmhg = {prm.p_sys_mmhg:.9g}, t_relax_s = {prm.t_relax_s:.9g} (the rest as shipped);",
-             "#   surrogate's second cycle (paper in brackets):"]
-    for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s",
-                "gradient_peak_mmhg"):
-        lines.append(f"#     {key} = {numbers[key]:.4g}  [{PAPER_VALUES[key]:g}]")
+             f"#   moved: {moved_text} (the rest as shipped);"]
+    if correction is None:
+        lines.append("#   surrogate's second cycle (paper in brackets):")
+        keys = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s",
+                "gradient_peak_mmhg")
+    else:
+        lines.append("#   the worst relative miss made smallest; predicted second cycle: the surrogate's x (the run's "
+                     "/ the surrogate's at the run's curve), paper in brackets:")
+        keys = MINIMAX_KEYS
+    for key in keys:
+        extra = "" if correction is None else f"  (x {correction[key]:.4f})"
+        lines.append(f"#     {key} = {numbers[key]:.4g}  [{PAPER_VALUES[key]:g}]{extra}")
     return lines
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m zfwarp.boundary.surrogate", description=__doc__.splitlines()[0])
-    parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (its first cycle is fitted)")
+    parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (the cycle of --cycle is fitted)")
     parser.add_argument("--cycle-s", type=float, default=reconstruction.SHIPPED.cycle_s)
+    parser.add_argument("--cycle", type=int, choices=(1, 2), default=1,
+                        help="the run's cycle whose forward flow the valve law is fitted to (default 1)")
+    parser.add_argument("--method", choices=("pressures", "minimax"), default="pressures",
+                        help="pressures: p_sys, t_relax for the paper's P_Ao max, SV and mean P_Ao off by equal and "
+                             "opposite fractions; minimax: p_sys, t_relax, t_peak for the smallest worst miss of the "
+                             "second cycle's flow and pressure metrics, corrected toward the run (needs --cycle 2 and "
+                             "--source-waveform)")
+    parser.add_argument("--source-waveform", type=Path, default=None,
+                        help="the curve that drove the run (its header's shape parameters), for --method minimax")
     parser.add_argument("--out", type=Path, default=Path("configs/ventricular_pressure_calibrated.csv"))
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
+    if args.method == "minimax" and (args.cycle != 2 or args.source_waveform is None):
+        raise ConfigError("--method minimax corrects the surrogate toward the run's second cycle: it needs --cycle 2 "
+                          "and --source-waveform (the curve that drove the run)")
+    source = reconstruction.read_parameters(args.source_waveform) if args.method == "minimax" else None
     series = _read_series(args.timeseries)
     if args.out.exists() and not args.overwrite:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
-    law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s)
-    prm, numbers = calibrate(law)
+    cycle = args.cycle - 1
+    law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s,
+                        cycle=cycle)
+    if args.method == "minimax":
+        run_metrics = cycle_metrics(series, args.cycle_s, cycle=1, **_RE_INPUTS)
+        prm, numbers, correction = calibrate_minimax(law, source, run_metrics)
+        head = header_lines(law, str(args.timeseries), cycle, prm, MINIMAX_PARAMETERS, numbers, correction)
+    else:
+        prm, numbers = calibrate(law)
+        head = header_lines(law, str(args.timeseries), cycle, prm, ("p_sys_mmhg", "t_relax_s"), numbers)
     first, rest = reconstruction.csv_text(prm, reconstruction.evaluate(prm)).split("\n", 1)
-    head = header_lines(law, str(args.timeseries), prm, numbers)
     args.out.write_text("\n".join([first, *head]) + "\n" + rest)  # it stays a reconstruction: say so first
     print(f"wrote {args.out}")
     print("\n".join(line[1:] for line in head[1:]))
