@@ -137,6 +137,27 @@ def is_open_face(a: int, i: int, j: int, k: int, n: wp.vec3i,
 
 
 @wp.func
+def is_open_face_flat(a: int, i: int, j: int, k: int, f: int, na: int, cell: int, step: int,
+                      lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
+                      flags: wp.array(dtype=wp.uint8)):
+    """``is_open_face`` with the face's index ``f`` along a (of ``na`` cells), the flat index ``cell``
+    of the cell above it and the flat ``step`` to the one below, on the flat flags: two byte loads
+    beside the pressure's, instead of two 3-D accesses (their index products and wrap checks were
+    the projection's integer cost)."""
+    if f > 0 and (int(flags[cell - step]) & FLUID) == 0:
+        return False
+    if f < na and (int(flags[cell]) & FLUID) == 0:
+        return False
+    if f > 0 and f < na:
+        return True
+    if a != 2:
+        return False
+    if f == 0:
+        return lumen_lo[i, j] != 0
+    return lumen_hi[i, j] != 0
+
+
+@wp.func
 def advect_diffuse_interior(q: wp.array(dtype=Any), qb: wp.array(dtype=Any), qc: wp.array(dtype=Any),
                             a: int, b: int, c: int, i: int, j: int, k: int,
                             strides_q: wp.vec2i, strides_b: wp.vec2i, strides_c: wp.vec2i):
@@ -380,7 +401,7 @@ def project(
     strides_q: wp.vec2i,
     lumen_lo: wp.array2d(dtype=wp.int32),
     lumen_hi: wp.array2d(dtype=wp.int32),
-    flags: wp.array3d(dtype=wp.uint8),
+    flags: wp.array(dtype=wp.uint8),
     p: wp.array(dtype=Any),
     lumen_pressure: wp.array(dtype=Any),
     grad_scale: Any,
@@ -391,22 +412,24 @@ def project(
     """q = q* - grad_scale * h (G p)_a, grad_scale = dt / (rho h); lumen faces use the half cell to P
     (``lumen_pressure`` as in ``pressure_rhs``). With ``keep_mean`` != 0 also q_mean = (q_old + q) / 2,
     the step's mean velocity, from the q it overwrites (the midpoint rule interpolates it). Flat
-    arrays: the a-faces' (``strides_q``) and the cells' pressure."""
+    arrays: the a-faces' (``strides_q``), the cells' pressure and flags."""
     i, j, k = wp.tid()
     e = flat_index(i, j, k, strides_q)
     value = type(grad_scale)(0.0)
-    if is_open_face(a, i, j, k, n, lumen_lo, lumen_hi, flags):
-        cells = wp.vec2i(n[1] * n[2], n[2])
-        cell = flat_index(i, j, k, cells)
-        face = along(a, i, j, k)
+    cells = wp.vec2i(n[1] * n[2], n[2])
+    cell = flat_index(i, j, k, cells)
+    face = along(a, i, j, k)
+    last = along(a, n[0], n[1], n[2])
+    step = stride_along(a, cells)
+    if is_open_face_flat(a, i, j, k, face, last, cell, step, lumen_lo, lumen_hi, flags):
         two = type(grad_scale)(2.0)
         dp = type(grad_scale)(0.0)
         if face == 0:
             dp = two * (p[cell] - lumen_pressure[0])
-        elif face == along(a, n[0], n[1], n[2]):  # the top lumen (the other walls are not open)
+        elif face == last:  # the top lumen (the other walls are not open)
             dp = two * (lumen_pressure[1] - p[cell - 1])
         else:
-            dp = p[cell] - p[cell - stride_along(a, cells)]
+            dp = p[cell] - p[cell - step]
         value = q_star[e] - grad_scale * dp
     if keep_mean != 0:
         q_mean[e] = type(grad_scale)(0.5) * (q[e] + value)

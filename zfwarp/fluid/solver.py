@@ -161,7 +161,8 @@ class FluidSolver:
         self._project = [
             wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
                       inputs=[self._q_star[a].flatten(), a, self.n, face_strides(self.grid.face_shape(a)),
-                              self.lumen_lo, self.lumen_hi, self.flags, self.poisson.solution, self.lumen_pressure,
+                              self.lumen_lo, self.lumen_hi, self.flags.flatten(), self.poisson.solution,
+                              self.lumen_pressure,
                               self.real(0.0), int(self.step_mean_velocity is not None), mean[a].flatten(),
                               self.state.velocity[a].flatten()])
             for a in range(3)]
