@@ -121,6 +121,17 @@ def is_solid_face(a: int, i: int, j: int, k: int, n: wp.vec3i, flags: wp.array3d
 
 
 @wp.func
+def is_lumen_face(a: int, i: int, j: int, f: int,
+                  lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32)):
+    """For a boundary a-face at index f along a: True where it is a lumen face (only z faces can be)."""
+    if a != 2:
+        return False
+    if f == 0:
+        return lumen_lo[i, j] != 0
+    return lumen_hi[i, j] != 0
+
+
+@wp.func
 def is_open_face(a: int, i: int, j: int, k: int, n: wp.vec3i,
                  lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
                  flags: wp.array3d(dtype=wp.uint8)):
@@ -129,15 +140,11 @@ def is_open_face(a: int, i: int, j: int, k: int, n: wp.vec3i,
         return False
     if not is_boundary_face(a, i, j, k, n):
         return True
-    if a != 2:
-        return False
-    if k == 0:
-        return lumen_lo[i, j] != 0
-    return lumen_hi[i, j] != 0
+    return is_lumen_face(a, i, j, k, lumen_lo, lumen_hi)
 
 
 @wp.func
-def is_open_face_flat(a: int, i: int, j: int, k: int, f: int, na: int, cell: int, step: int,
+def is_open_face_flat(a: int, i: int, j: int, f: int, na: int, cell: int, step: int,
                       lumen_lo: wp.array2d(dtype=wp.int32), lumen_hi: wp.array2d(dtype=wp.int32),
                       flags: wp.array(dtype=wp.uint8)):
     """``is_open_face`` with the face's index ``f`` along a (of ``na`` cells), the flat index ``cell``
@@ -150,11 +157,7 @@ def is_open_face_flat(a: int, i: int, j: int, k: int, f: int, na: int, cell: int
         return False
     if f > 0 and f < na:
         return True
-    if a != 2:
-        return False
-    if f == 0:
-        return lumen_lo[i, j] != 0
-    return lumen_hi[i, j] != 0
+    return is_lumen_face(a, i, j, f, lumen_lo, lumen_hi)
 
 
 @wp.func
@@ -421,7 +424,7 @@ def project(
     face = along(a, i, j, k)
     last = along(a, n[0], n[1], n[2])
     step = stride_along(a, cells)
-    if is_open_face_flat(a, i, j, k, face, last, cell, step, lumen_lo, lumen_hi, flags):
+    if is_open_face_flat(a, i, j, face, last, cell, step, lumen_lo, lumen_hi, flags):
         two = type(grad_scale)(2.0)
         dp = type(grad_scale)(0.0)
         if face == 0:
