@@ -100,7 +100,8 @@ def test_solid_cells_make_the_same_duct_as_the_box_walls(device):
 def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_solid():
     """``ghost_faces`` (numpy, for the ghost-aware momentum kernel) against the stencil's own reach,
     face by face: the 7 values of the component and the 4 + 4 transverse ones it reads all in the
-    stored arrays, and no cell on either side within one of a solid cell."""
+    stored arrays, and no cell on either side within one of a solid cell; less the faces with a
+    solid cell on either side (u* = 0 there, never written)."""
     from scipy.ndimage import binary_dilation
 
     from zfwarp.fluid.boundary import cell_flags
@@ -120,6 +121,8 @@ def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_
                                                                           unit[b] - unit[a])]
             stored = all(np.all(r >= 0) and np.all(r < n + unit[b]) for b, r in reads)
             cells = [c for c in (face, face - unit[a]) if np.all(c >= 0) and np.all(c < n)]
+            if any(not fluid[tuple(c)] for c in cells):
+                continue
             if not stored or any(near[tuple(c)] for c in cells):
                 expected.add(tuple(face))
         assert {tuple(f) for f in ghost_faces(cell_flags(fluid), a)} == expected, a

@@ -35,16 +35,22 @@ def face_strides(shape) -> wp.vec2i:
 def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
     """The a-faces (i, j, k) whose momentum stencil reads a ghost value (the layer at each wall of
     the box) or the solid (a cell within one of a solid cell on either side): those that
-    ``mac.momentum_predict`` leaves to ``mac.momentum_predict_ghost``. Its tests, in numpy."""
+    ``mac.momentum_predict`` leaves to ``mac.momentum_predict_ghost``. Faces with a solid cell on
+    either side are left out: their u* is 0 from the start and nothing writes it (the solid-cell
+    scenes' tube is most of their ghost list: 7 of 10 entries at 20 um, 12 of 13 at 10 um). Its
+    tests, in numpy."""
     n = np.array(flags.shape)
     e = np.eye(3, dtype=int)[axis]
     near_cell = (flags & NEAR_SOLID) != 0
+    solid_cell = (flags & FLUID) == 0
     near = np.zeros(tuple(n + e), dtype=bool)
-    near[tuple(slice(0, m) for m in n)] |= near_cell  # the cell above the face along a
-    near[tuple(slice(d, m + d) for m, d in zip(n, e))] |= near_cell  # the cell below it
+    solid = np.zeros_like(near)
+    for cells, mask in ((near_cell, near), (solid_cell, solid)):
+        mask[tuple(slice(0, m) for m in n)] |= cells  # the cell above the face along a
+        mask[tuple(slice(d, m + d) for m, d in zip(n, e))] |= cells  # the cell below it
     interior = np.zeros_like(near)
     interior[tuple(slice(1, m - 1 + d) for m, d in zip(n, e))] = True
-    return np.argwhere(near | ~interior).astype(np.int32)
+    return np.argwhere((near | ~interior) & ~solid).astype(np.int32)
 
 
 @dataclass
