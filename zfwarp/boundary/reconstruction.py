@@ -235,6 +235,7 @@ def read_parameters(path) -> ReconstructionParameters:
                           "zfwarp.boundary.reconstruction or zfwarp.boundary.surrogate)")
     return dataclasses.replace(SHIPPED, **found)
 
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m zfwarp.boundary.reconstruction",
                                      description="Write the documented reconstruction of the ventricular pressure.")
