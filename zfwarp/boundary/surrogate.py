@@ -270,7 +270,7 @@ def main(argv=None) -> int:
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s,
                         cycle=cycle)
     if args.method == "minimax":
-        run_metrics = cycle_metrics(series, args.cycle_s, cycle=1, **_RE_INPUTS)
+        run_metrics = cycle_metrics(series, args.cycle_s, cycle=cycle, **_RE_INPUTS)  # the fitted cycle's
         prm, numbers, correction = calibrate_minimax(law, source, run_metrics)
         head = header_lines(law, str(args.timeseries), cycle, prm, MINIMAX_PARAMETERS, numbers, correction)
     else:
