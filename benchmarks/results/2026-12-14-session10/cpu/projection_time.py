@@ -1,4 +1,4 @@
-import sys, time, numpy as np, warp as wp, zfwarp, dataclasses
+import time, numpy as np, warp as wp, zfwarp
 from zfwarp.scene import load_scene
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.units import mmhg_to_dyn_cm2

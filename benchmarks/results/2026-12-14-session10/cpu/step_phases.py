@@ -1,7 +1,6 @@
-import time, numpy as np, warp as wp
+import time, numpy as np
 from zfwarp.scene import load_scene
 from zfwarp.simulation import Simulation
-from zfwarp import kernels
 from zfwarp.kernels import ib as ibk
 scene = load_scene("configs/zebrafish_small.toml")
 from zfwarp.simulate import load_structure
