@@ -166,8 +166,9 @@ def spread(
     f_v: wp.array3d(dtype=Any),
     f_w: wp.array3d(dtype=Any),
 ):
-    """f += sum_l F_l delta_h(x - X_l) on the faces of each component; one thread per (point, axis)."""
-    p, a = wp.tid()
+    """f += sum_l F_l delta_h(x - X_l) on the faces of each component; one thread per (axis, point), so
+    that a warp's threads add the same component of consecutive points (the faces they share)."""
+    a, p = wp.tid()
     start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
     inv_h3 = type(forces[p][0])(inv_h * inv_h * inv_h)
@@ -526,9 +527,10 @@ def interpolate(
     w: wp.array3d(dtype=Any),
     out: wp.array(dtype=Any),
 ):
-    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (point, axis).
+    """U_l = sum_x u(x) delta_h(x - X_l) h^3, the same weights as ``spread``; one thread per (axis, point),
+    so that a warp's threads read the same component around consecutive points (rows they share).
     The weights' products in the field's precision (float64 in float64 runs, as the weights)."""
-    p, a = wp.tid()
+    a, p = wp.tid()
     start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
     width = support_of(kernel)
     q = component(a, u, v, w)

@@ -13,7 +13,7 @@ One V-cycle, z = M r, with one damped Jacobi sweep before and after each coarse 
     level 0:  z1 = omega D^-1 r                  fused into the CG kernel that updates r
               r1 = R (r - A z1)                  mg_restrict_fine (with z1' = omega D1^-1 r1)
     level l:  r_{l+1} = R (r_l - A_l z_l)        mg_restrict
-    coarsest: u = A^+ r                          mg_dense
+    coarsest: u = A^+ r                          mg_dense (a block a row)
     level l:  v = z_l + P u_{l+1};  u_l = v + omega D_l^-1 (r_l - A_l v)    mg_prolong_smooth
     level 0:  the same with the codes, writing z and s[RZ_NEW] += r.z      mg_prolong_smooth_fine
 
@@ -202,13 +202,14 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
 
 @wp.kernel
 def mg_dense(inverse: wp.array2d(dtype=Any), rhs: wp.array(dtype=Any), out: wp.array(dtype=Any)):
-    """out = inverse rhs on the coarsest level (inverse: the pseudo-inverse of its operator, exactly
-    symmetric, so that it is read by columns: neighbouring threads read neighbouring entries)."""
-    row = wp.tid()
+    """out = inverse rhs on the coarsest level; one block per row (launched tiled), each thread a
+    strided part of the row, summed in the block (one thread a row kept 14 us of dependent loads a
+    V-cycle on the H100). On the CPU a block is one thread, which takes the whole row."""
+    row, lane = wp.tid()
     total = type(rhs[0])(0.0)
-    for col in range(rhs.shape[0]):
-        total += inverse[col, row] * rhs[col]
-    out[row] = total
+    for col in range(lane, rhs.shape[0], wp.block_dim()):
+        total += inverse[row, col] * rhs[col]
+    wp.tile_store(out, wp.tile_sum(wp.tile(total)), offset=row)
 
 
 @wp.kernel

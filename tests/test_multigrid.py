@@ -107,6 +107,59 @@ def test_coarse_operator_is_the_scaled_galerkin_product():
     np.testing.assert_allclose(multigrid.dense_operator(*coarse), 0.6 * (P.T @ A @ P).toarray(), atol=1e-13)
 
 
+def _aggregation(shape):
+    """The piecewise-constant prolongation from the 2 x 2 x 2 aggregates of ``shape`` (scipy)."""
+    nc = tuple((m + 1) // 2 for m in shape)
+    i, j, k = np.meshgrid(*(np.arange(m) for m in shape), indexing="ij")
+    parent = ((i // 2 * nc[1] + j // 2) * nc[2] + k // 2).ravel()
+    size = int(np.prod(shape))
+    return sp.csr_matrix((np.ones(size), (np.arange(size), parent)), shape=(size, int(np.prod(nc)))), nc
+
+
+def _v_cycle_model(A0, shape, r, omega=multigrid.OMEGA, scale=multigrid.COARSE_SCALE):
+    """z = M r by the module docstring's V-cycle in float64 numpy: level 0 from the scipy assembly,
+    each coarse level scale P^T A P, one damped Jacobi sweep before and after each correction, the
+    coarsest level by the pseudo-inverse."""
+    operators, transfers, shapes = [A0.tocsr()], [], [shape]
+    while True:
+        P, nc = _aggregation(shapes[-1])
+        transfers.append(P)
+        operators.append((scale * (P.T @ operators[-1] @ P)).tocsr())
+        shapes.append(nc)
+        if int(np.prod(nc)) <= multigrid.COARSEST_CELLS:
+            break
+
+    def sweep(A, v):
+        d = A.diagonal()
+        return np.divide(omega * v, d, out=np.zeros_like(v), where=d > 0)
+
+    def cycle(level, rhs):
+        A = operators[level]
+        if level == len(operators) - 1:
+            return multigrid.pseudo_inverse(A.toarray()) @ rhs
+        pre = sweep(A, rhs)
+        v = pre + transfers[level] @ cycle(level + 1, transfers[level].T @ (rhs - A @ pre))
+        if level == 0:  # the fine unknowns only: the solid cells (empty rows) keep z = 0
+            v = np.where(A.diagonal() > 0, v, 0.0)
+        return v + sweep(A, rhs - A @ v)
+
+    return cycle(0, r), shapes
+
+
+@pytest.mark.parametrize("name", ["lumens", "solid", "singular"])
+def test_the_v_cycle_equals_a_numpy_model_of_it(device, name):
+    """One application of the preconditioner (restrictions, the coarsest solve, prolongations and
+    sweeps on the device, float64) against the numpy model above, to 1e-12 of its size."""
+    fluid, lo, hi = _case(name)
+    solver = _solver(device, fluid, lo, hi)
+    r = _random_rhs(fluid, not (lo.any() or hi.any()), seed=6)
+    z = wp.zeros(fluid.size, dtype=wp.float64, device=device)
+    solver.precondition(wp.array(r, dtype=wp.float64, device=device), z)
+    z_ref, shapes = _v_cycle_model(assemble(fluid, lo, hi), fluid.shape, r)
+    assert solver.multigrid.shapes == shapes
+    assert np.abs(z.numpy() - z_ref).max() <= 1e-12 * np.abs(z_ref).max()
+
+
 @pytest.mark.parametrize("name", ["lumens", "solid", "singular"])
 def test_multigrid_cg_equals_the_direct_solve(device, name):
     fluid, lo, hi = _case(name)
@@ -244,7 +297,14 @@ def test_bench_only_poisson_times_both_preconditioners_on_a_scene(tmp_path):
     report = json.loads(path.read_text())
     rows = {r["name"]: r for r in report["rows"]}
     assert report["cells"] == [20, 20, 40]
-    assert set(rows) == {"copy", "cg_iteration", "pressure_solve", "cg_iteration_mg", "pressure_solve_mg"}
+    launches = sorted(name for name in rows if name.startswith("cg_iteration_mg_launch"))
+    assert set(rows) - set(launches) == {"copy", "cg_iteration", "pressure_solve", "cg_iteration_mg",
+                                         "pressure_solve_mg"}
+    # each launch of a multigrid iteration timed alone: 20 x 20 x 40 > 10 x 10 x 20 > 5 x 5 x 10
+    assert [rows[name]["note"].split()[0] for name in launches] == [
+        "cg_apply", "mg_cg_update", "mg_restrict_fine", "mg_restrict", "mg_dense", "mg_prolong_smooth",
+        "mg_prolong_smooth_fine", "mg_cg_direction"]
+    assert all(rows[name]["ms"] > 0.0 for name in launches)
     iterations = {name: int(re.search(r"(\d+) iterations$", rows[name]["note"])[1])
                   for name in ("pressure_solve", "pressure_solve_mg")}
     assert iterations["pressure_solve"] >= 3 * iterations["pressure_solve_mg"], iterations

@@ -202,6 +202,25 @@ def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") 
     record(f"pressure_solve{suffix}", ms, iterations * passes * n_cells * word,
            f"{poisson.preconditioner}: random right-hand side, zero start, rtol {poisson.rtol:g}: "
            f"{iterations} iterations")
+    if poisson.multigrid is not None:  # after the solve: the repeated launches leave its vectors changed
+        for index, cmd in enumerate(poisson._iteration):
+            record(f"cg_iteration{suffix}_launch{index:02d}", _launch_ms(timer, cmd, poisson.device, repeat), None,
+                   f"{cmd.kernel.key} over {'x'.join(str(m) for m in cmd.bounds.shape)} threads")
+
+
+def _launch_ms(timer, cmd, device: str, repeat: int) -> float:
+    """One recorded launch alone: 10 in a CUDA graph on the GPU (so that the launch's own latency on the
+    device is timed, not the host's launch rate), timed, divided by 10."""
+    import warp as wp
+
+    block = 10
+    if wp.get_device(device).is_cuda:
+        with wp.ScopedCapture(device=device) as capture:
+            for _ in range(block):
+                cmd.launch()
+        graph = capture.graph
+        return timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
+    return timer(cmd.launch, repeat)
 
 
 def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) -> None:

@@ -177,7 +177,7 @@ class IBCoupling:
             if positions.shape[0]:
                 self.sorted_spreading.spread(sort or self.sort(positions), forces, force_density)
             return
-        self.launches.launch(ibk.spread, (positions.shape[0], 3),
+        self.launches.launch(ibk.spread, (3, positions.shape[0]),
                              [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array, sort: "PointSort | None" = None) -> None:
@@ -187,7 +187,7 @@ class IBCoupling:
             self.launches.launch(ibk.interpolate_sorted, (3, sort.count),
                                  [sort.weights, sort.keys, sort.order, sort.bins, *velocity, out])
             return
-        self.launches.launch(ibk.interpolate, (positions.shape[0], 3),
+        self.launches.launch(ibk.interpolate, (3, positions.shape[0]),
                              [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
 
 

@@ -37,6 +37,8 @@ from ..kernels import multigrid as mg
 # Coarsen until a level has at most this many cells; its dense pseudo-inverse is then at most
 # 512 x 512 (1 MB float32) and one matrix-vector product a cycle.
 COARSEST_CELLS = 512
+# Threads that share a row of the coarsest solve's product (on CUDA: one row of at most 512 entries).
+DENSE_BLOCK = 128
 # Jacobi damping; below 1 the preconditioner is positive definite (module docstring).
 OMEGA = 0.9
 # Each coarse level is COARSE_SCALE P^T A P (module docstring).
@@ -101,7 +103,7 @@ def pseudo_inverse(matrix: np.ndarray) -> np.ndarray:
     values, vectors = np.linalg.eigh(matrix)
     keep = values > 1e-10 * max(values.max(), 1e-300)
     inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
-    return 0.5 * (inverse + inverse.T)  # symmetric to the last bit (mg_dense reads it by columns)
+    return 0.5 * (inverse + inverse.T)  # symmetric to the last bit, as the V-cycle must be
 
 
 @dataclass
@@ -166,7 +168,8 @@ class MultigridPreconditioner:
                                                               fine.diag, coarse.n, coarse.rhs, coarse.pre,
                                                               coarse.smooth]))
         last = levels[-1]
-        cmds.append(launch(mg.mg_dense, last.rhs.shape[0], [self.inverse, last.rhs, last.up]))
+        cmds.append(wp.launch_tiled(mg.mg_dense, dim=[last.rhs.shape[0]], inputs=[self.inverse, last.rhs, last.up],
+                                    block_dim=DENSE_BLOCK, device=device, record_cmd=record))
         for fine, coarse in zip(reversed(levels[:-1]), reversed(levels[1:])):
             cmds.append(launch(mg.mg_prolong_smooth, fine.shape, [fine.rhs, fine.pre, coarse.up, fine.n, coarse.n,
                                                                   fine.wx, fine.wy, fine.wz, fine.diag, fine.smooth,
