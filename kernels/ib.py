@@ -139,6 +139,29 @@ def point_stencil(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: i
 
 
 @wp.func
+def in_precision(w: weights5, real: Any):
+    """The weights rounded to the field's precision (``real``: a value of that type), as the sorted
+    kernels store them; their products are then taken in that precision."""
+    out = wp.vector(length=5, dtype=type(real))
+    for m in range(5):
+        out[m] = type(real)(w[m])
+    return out
+
+
+@wp.func
+def point_stencil_in(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: int, real: Any):
+    """``point_stencil`` with the weights in the field's precision, each axis rounded as soon as it is
+    evaluated: one axis's float64 weights live at a time (10 registers, not 30)."""
+    s = face_position(x, a, origin, inv_h)
+    width = support_of(kernel)
+    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
+    wx = in_precision(axis_weights(s[0], start[0], width, kernel), real)
+    wy = in_precision(axis_weights(s[1], start[1], width, kernel), real)
+    wz = in_precision(axis_weights(s[2], start[2], width, kernel), real)
+    return start, wx, wy, wz
+
+
+@wp.func
 def row_sum(total: Any, row: wp.array(dtype=Any), k0: int, w: Any, wz: Any):
     """total + row[k0 + m] w wz[m] for m = 0 .. 5 in turn, over the slots with a nonzero weight whose
     face is in the row (one row of faces along z: one index product an access, not three)."""
@@ -150,8 +173,9 @@ def row_sum(total: Any, row: wp.array(dtype=Any), k0: int, w: Any, wz: Any):
 
 
 @wp.func
-def pick(w: weights5, n: int):
-    """w[n] for a run-time n without indexing the vector (which the GPU keeps in local memory)."""
+def pick(w: Any, n: int):
+    """w[n] of a 5-vector for a run-time n without indexing the vector (which the GPU keeps in local
+    memory)."""
     return wp.where(n == 0, w[0], wp.where(n == 1, w[1], wp.where(n == 2, w[2], wp.where(n == 3, w[3], w[4]))))
 
 
@@ -169,10 +193,10 @@ def spread(
     """f += sum_l F_l delta_h(x - X_l) on the faces of each component; one thread per (axis, point), so
     that a warp's threads add the same component of consecutive points (the faces they share)."""
     a, p = wp.tid()
-    start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
-    width = support_of(kernel)
     inv_h3 = type(forces[p][0])(inv_h * inv_h * inv_h)
     value = forces[p][a] * inv_h3
+    start, wx, wy, wz = point_stencil_in(points[p], a, origin, inv_h, kernel, value)
+    width = support_of(kernel)
     f = component(a, f_u, f_v, f_w)
     for di in range(width):
         i = start[0] + di
@@ -187,7 +211,7 @@ def spread(
             for dk in range(5):  # unrolled: the z weights by constant index, in registers
                 k = start[2] + dk
                 if dk < width and k >= 0 and k < row.shape[0]:
-                    wp.atomic_add(row, k, value * type(value)(wxy * wz[dk]))
+                    wp.atomic_add(row, k, value * (wxy * wz[dk]))
 
 
 # Gather spreading. The points are binned into the cells that hold them (cells -BIN_PAD .. n + BIN_PAD - 1
@@ -531,13 +555,13 @@ def interpolate(
     so that a warp's threads read the same component around consecutive points (rows they share).
     The weights' products in the field's precision (float64 in float64 runs, as the weights)."""
     a, p = wp.tid()
-    start, wx, wy, wz = point_stencil(points[p], a, origin, inv_h, kernel)
-    width = support_of(kernel)
     q = component(a, u, v, w)
+    total = q.dtype(0.0)
+    start, wx, wy, wz = point_stencil_in(points[p], a, origin, inv_h, kernel, total)
+    width = support_of(kernel)
     wz_row = wp.vector(length=6, dtype=q.dtype)  # slot 5 stays 0: the stencil is 4 or 5 faces
     for m in range(5):
-        wz_row[m] = q.dtype(wz[m])
-    total = q.dtype(0.0)
+        wz_row[m] = wz[m]
     for di in range(width):
         i = start[0] + di
         if i < 0 or i >= q.shape[0]:
@@ -546,7 +570,7 @@ def interpolate(
             j = start[1] + dj
             if j < 0 or j >= q.shape[1]:
                 continue
-            total = row_sum(total, q[i, j], start[2], q.dtype(pick(wx, di) * pick(wy, dj)), wz_row)
+            total = row_sum(total, q[i, j], start[2], pick(wx, di) * pick(wy, dj), wz_row)
     out[p][a] = total
 
 

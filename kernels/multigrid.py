@@ -3,7 +3,7 @@
 Levels: the fine cells (level 0, the operator of ``cg.coded_stencil``) and coarser grids made by
 aggregating 2 x 2 x 2 cells (a last aggregate of an odd-sized axis has one cell along it). A coarse
 level's operator is stored as face weights to the + neighbour (``wx``, ``wy``, ``wz``), its full
-diagonal ``diag`` and the Jacobi factor ``smooth`` = omega / diag (0 where the diagonal is 0: an
+diagonal ``diag``, its Dirichlet (lumen) part ``dirichlet`` and the Jacobi factor ``smooth`` = omega / diag (0 where the diagonal is 0: an
 aggregate of solid cells only, which then never changes). Transfers are piecewise constant: the
 restriction sums the children, the prolongation copies the parent to each child (its transpose),
 so that the V-cycle is symmetric. The coarsest level is solved by a dense (pseudo-)inverse.
@@ -38,29 +38,6 @@ def fine_jacobi(rc: Any, bits: int, omega: Any):
     if bits != 0:
         zc = omega * rc / type(rc)(jacobi_divisor(bits))
     return zc
-
-
-@wp.func
-def coarse_stencil(x: wp.array(dtype=Any), c: int, i: int, j: int, k: int, n: wp.vec3i,
-                   wx: wp.array(dtype=Any), wy: wp.array(dtype=Any), wz: wp.array(dtype=Any),
-                   diag: wp.array(dtype=Any)):
-    """(A_l x) at cell c = (i, j, k) of a coarse level."""
-    si = n[1] * n[2]
-    sj = n[2]
-    s = diag[c] * x[c]
-    if i > 0:
-        s = s - wx[c - si] * x[c - si]
-    if i < n[0] - 1:
-        s = s - wx[c] * x[c + si]
-    if j > 0:
-        s = s - wy[c - sj] * x[c - sj]
-    if j < n[1] - 1:
-        s = s - wy[c] * x[c + sj]
-    if k > 0:
-        s = s - wz[c - 1] * x[c - 1]
-    if k < n[2] - 1:
-        s = s - wz[c] * x[c + 1]
-    return s
 
 
 @wp.func
@@ -180,13 +157,18 @@ def mg_restrict_fine(r: wp.array(dtype=Any), z: wp.array(dtype=Any), loop: CellL
 
 @wp.kernel
 def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i, wx: wp.array(dtype=Any),
-                wy: wp.array(dtype=Any), wz: wp.array(dtype=Any), diag: wp.array(dtype=Any), nc: wp.vec3i,
+                wy: wp.array(dtype=Any), wz: wp.array(dtype=Any), dirichlet: wp.array(dtype=Any), nc: wp.vec3i,
                 rhs_c: wp.array(dtype=Any), pre_c: wp.array(dtype=Any), smooth_c: wp.array(dtype=Any)):
-    """The next level's right-hand side R (rhs - A_l pre) and its first sweep."""
+    """The next level's right-hand side R (rhs - A_l pre) and its first sweep. As in
+    ``mg_restrict_fine``, the faces inside an aggregate cancel in the sum (the diagonal is the sum of
+    the face weights and the Dirichlet term), so a child evaluates the faces that leave it and its
+    Dirichlet term: 9 loads instead of the 15 of a full stencil."""
     ci, cj, ck = wp.tid()
     cc = flat(ci, cj, ck, nc)
     weight = smooth_c[cc]
     total = type(weight)(0.0)
+    si = n[1] * n[2]
+    sj = n[2]
     for di in range(2):
         for dj in range(2):
             for dk in range(2):
@@ -195,7 +177,24 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
                 k = 2 * ck + dk
                 if i < n[0] and j < n[1] and k < n[2]:
                     c = flat(i, j, k, n)
-                    total += rhs[c] - coarse_stencil(pre, c, i, j, k, n, wx, wy, wz, diag)
+                    pc = pre[c]
+                    av = dirichlet[c] * pc
+                    if di == 0:
+                        if i > 0:
+                            av = av + wx[c - si] * (pc - pre[c - si])
+                    elif i < n[0] - 1:
+                        av = av + wx[c] * (pc - pre[c + si])
+                    if dj == 0:
+                        if j > 0:
+                            av = av + wy[c - sj] * (pc - pre[c - sj])
+                    elif j < n[1] - 1:
+                        av = av + wy[c] * (pc - pre[c + sj])
+                    if dk == 0:
+                        if k > 0:
+                            av = av + wz[c - 1] * (pc - pre[c - 1])
+                    elif k < n[2] - 1:
+                        av = av + wz[c] * (pc - pre[c + 1])
+                    total += rhs[c] - av
     rhs_c[cc] = total
     pre_c[cc] = weight * total
 

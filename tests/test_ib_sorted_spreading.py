@@ -142,8 +142,10 @@ def test_sorted_spread_is_the_adjoint_of_interpolation(device, mode, kernel):
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_interpolation_from_a_sort_equals_the_direct_interpolation(device, kernel, precision, rtol):
     """J u from the weights a sorted spreading stored (``IBCoupling.sort``) against ``interpolate``,
-    which evaluates the kernel itself: the same terms in the same order (float64), for points
-    everywhere, on the lattice and beyond the walls (the discard bin's are 0)."""
+    which evaluates the kernel itself: the same terms in the same order with the same weights
+    (rounded to the field's precision in both), for points everywhere, on the lattice and beyond the
+    walls (the discard bin's are 0). The same bits on the CPU; ``rtol`` on CUDA, whose compiler may
+    contract the two kernels' multiply-adds differently."""
     real, vec = (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
     rng = np.random.default_rng(12)
     points = _points(rng, 300)
@@ -155,6 +157,8 @@ def test_interpolation_from_a_sort_equals_the_direct_interpolation(device, kerne
     coupling.interpolate(x, u, from_sort, coupling.sort(x))
     direct, from_sort = direct.numpy().astype(np.float64), from_sort.numpy().astype(np.float64)
     assert np.count_nonzero(direct == 0.0) > 10  # points whose support misses the grid
+    if wp.get_device(device).is_cpu:
+        rtol = 0.0
     assert np.abs(from_sort - direct).max() <= rtol * np.abs(direct).max()
 
 

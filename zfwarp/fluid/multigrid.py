@@ -116,6 +116,7 @@ class Level:
     wy: wp.array
     wz: wp.array
     diag: wp.array
+    dirichlet: wp.array   # the lumen part of the diagonal (the rest is the sum of the face weights)
     smooth: wp.array      # omega / diag, 0 where the diagonal is 0
     rhs: wp.array
     pre: wp.array         # after the pre-smoothing sweep
@@ -144,7 +145,7 @@ class MultigridPreconditioner:
             smooth = np.divide(omega, d, out=np.zeros_like(d), where=d > 0.0)
             size = d.size
             self.levels.append(Level(d.shape, wp.vec3i(*d.shape), *(device_array(w) for w in operator[:3]),
-                                     device_array(d), device_array(smooth),
+                                     device_array(d), device_array(operator[3]), device_array(smooth),
                                      *(wp.zeros(size, dtype=real, device=device) for _ in range(3))))
         self.inverse = wp.array(pseudo_inverse(dense_operator(*operator)).astype(np_real), dtype=real, device=device)
 
@@ -165,7 +166,7 @@ class MultigridPreconditioner:
                                                            first.rhs, first.pre, first.smooth])]
         for fine, coarse in zip(levels, levels[1:]):
             cmds.append(launch(mg.mg_restrict, coarse.shape, [fine.rhs, fine.pre, fine.n, fine.wx, fine.wy, fine.wz,
-                                                              fine.diag, coarse.n, coarse.rhs, coarse.pre,
+                                                              fine.dirichlet, coarse.n, coarse.rhs, coarse.pre,
                                                               coarse.smooth]))
         last = levels[-1]
         cmds.append(wp.launch_tiled(mg.mg_dense, dim=[last.rhs.shape[0]], inputs=[self.inverse, last.rhs, last.up],
