@@ -52,6 +52,7 @@ class CellLoop:
     size: int                             # nx ny nz
     threads: int                          # launched threads, a multiple of BLOCK
     per_thread: int                       # cells a thread handles, threads apart
+    thread_step: wp.vec3i                 # threads as (i, j, k) offsets, 0 <= j < ny, 0 <= k < nz
 
 
 @wp.func

@@ -245,9 +245,16 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
                            s: wp.array(dtype=wp.float64), omega: Any):
     """The V-cycle's last sweep on the fine cells: z = v + omega D^-1 (r - A v), v = pre + P up_c
     (0 in solid cells); s[RZ_NEW] += r.z. Flat cells in the CG's grid-stride order, so that the
-    reduction runs over full blocks; (i, j, k) is recovered for the parent index only."""
+    reduction runs over full blocks; (i, j, k), for the parent index only, is divided out of the
+    first cell and then stepped by ``loop.thread_step`` with carries (two integer divisions a cell
+    before)."""
     t = wp.tid()
     rz = wp.float64(0.0)
+    # truncating "/" (t >= 0): "//" adds a remainder, a second division, on CUDA
+    i = t / loop.stride_i
+    rest = t - i * loop.stride_i
+    j = rest / loop.stride_j
+    k = rest - j * loop.stride_j
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
@@ -255,11 +262,6 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
             rc = r[c]
             zc = type(rc)(0.0)
             if bits != 0:
-                # truncating "/" (c >= 0): "//" adds a remainder, a second division, on CUDA
-                i = c / loop.stride_i
-                rest = c - i * loop.stride_i
-                j = rest / loop.stride_j
-                k = rest - j * loop.stride_j
                 pc = flat(i >> 1, j >> 1, k >> 1, nc)
                 step = parent_steps(i, j, k, nc)
                 si = loop.stride_i
@@ -281,6 +283,15 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
                 zc = v + fine_jacobi(rc - av, bits, omega)
             z[c] = zc
             rz += wp.float64(rc) * wp.float64(zc)
+        k += loop.thread_step[2]
+        if k >= n[2]:
+            k -= n[2]
+            j += 1
+        j += loop.thread_step[1]
+        if j >= n[1]:
+            j -= n[1]
+            i += 1
+        i += loop.thread_step[0]
     block_add(s, RZ_NEW, rz)
 
 

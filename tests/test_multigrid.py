@@ -146,12 +146,15 @@ def _v_cycle_model(A0, shape, r, omega=multigrid.OMEGA, scale=multigrid.COARSE_S
     return cycle(0, r), shapes
 
 
+@pytest.mark.parametrize("cells_per_thread", [1, 3, 8])
 @pytest.mark.parametrize("name", ["lumens", "solid", "singular"])
-def test_the_v_cycle_equals_a_numpy_model_of_it(device, name):
+def test_the_v_cycle_equals_a_numpy_model_of_it(device, name, cells_per_thread):
     """One application of the preconditioner (restrictions, the coarsest solve, prolongations and
-    sweeps on the device, float64) against the numpy model above, to 1e-12 of its size."""
+    sweeps on the device, float64) against the numpy model above, to 1e-12 of its size; with the
+    fine cells' grid-stride loop at several cells a thread (its (i, j, k) stepped with carries)."""
     fluid, lo, hi = _case(name)
     solver = _solver(device, fluid, lo, hi)
+    solver.set_cells_per_thread(cells_per_thread)
     r = _random_rhs(fluid, not (lo.any() or hi.any()), seed=6)
     z = wp.zeros(fluid.size, dtype=wp.float64, device=device)
     solver.precondition(wp.array(r, dtype=wp.float64, device=device), z)

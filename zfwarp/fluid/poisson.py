@@ -127,6 +127,8 @@ class PressureSolver:
         loop.stride_i, loop.stride_j = self.grid.shape[1] * self.grid.shape[2], self.grid.shape[2]
         loop.size, loop.per_thread = self.size, count
         loop.threads = -(-(-(-self.size // count)) // cg.BLOCK) * cg.BLOCK
+        ny, nz = self.grid.shape[1:]
+        loop.thread_step = wp.vec3i(loop.threads // (ny * nz), loop.threads // nz % ny, loop.threads % nz)
         record = lambda kernel, vectors, *scalars: wp.launch(  # noqa: E731
             kernel, dim=loop.threads, block_dim=cg.BLOCK, device=self.device,
             inputs=vectors + [loop, self._s, *scalars], record_cmd=True)
