@@ -59,7 +59,7 @@ def _case(name):
         inside = _disc(shape, 7.0)
         return np.broadcast_to(inside[:, :, None], shape).copy(), inside, inside
     if name == "singular":           # a closed box: all Neumann
-        shape = (13, 16, 20)
+        shape = (19, 16, 28)
         return np.ones(shape, bool), np.zeros(shape[:2], bool), np.zeros(shape[:2], bool)
     raise ValueError(name)
 

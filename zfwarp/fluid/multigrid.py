@@ -35,9 +35,12 @@ from ..kernels import cg
 from ..kernels import multigrid as mg
 
 # Coarsen until a level has at most this many cells; its dense pseudo-inverse is then at most
-# 512 x 512 (1 MB float32) and one matrix-vector product a cycle.
-COARSEST_CELLS = 512
-# Threads that share a row of the coarsest solve's product (on CUDA: one row of at most 512 entries).
+# 1024 x 1024 (4 MB float32) and one matrix-vector product a cycle. At 512 the fine and coarse
+# scenes had a sixth level (4 x 4 x 8): 1024 stops at 7 x 7 x 16, one restriction and one
+# prolongation fewer a V-cycle, and its exact solve takes 16 -> 14 (fine) and 14 -> 12 (coarse)
+# iterations of a cold solve (random right-hand side, float32, rtol 1e-5).
+COARSEST_CELLS = 1024
+# Threads that share a row of the coarsest solve's product (on CUDA: one row of at most 1024 entries).
 DENSE_BLOCK = 128
 # Jacobi damping; below 1 the preconditioner is positive definite (module docstring).
 OMEGA = 0.9
