@@ -163,6 +163,27 @@ def test_the_v_cycle_equals_a_numpy_model_of_it(device, name, cells_per_thread):
     assert np.abs(z.numpy() - z_ref).max() <= 1e-12 * np.abs(z_ref).max()
 
 
+def test_the_coarsest_product_summed_across_a_block_equals_numpy(device):
+    """``mg_dense`` as CUDA runs it, a block of ``DENSE_BLOCK`` threads a row, each a strided part
+    of the row, summed in the block: on the CPU through Warp's cooperative CPU blocks (otherwise a
+    CPU block is one thread, which takes the whole row), against numpy's product, float64."""
+    fluid, lo, hi = _case("lumens")
+    mg = _solver(device, fluid, lo, hi).multigrid
+    last = mg.levels[-1]
+    rhs = wp.array(np.random.default_rng(7).standard_normal(last.rhs.shape[0]), dtype=wp.float64, device=device)
+    out = wp.zeros_like(rhs)
+    saved = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    try:
+        wp.launch_tiled(multigrid.mg.mg_dense, dim=[rhs.shape[0]], inputs=[mg.inverse, rhs, out],
+                        block_dim=multigrid.DENSE_BLOCK, device=device)
+    finally:
+        wp.config.enable_cpu_blocks = saved
+    reference = mg.inverse.numpy() @ rhs.numpy()
+    assert rhs.shape[0] > multigrid.DENSE_BLOCK  # several entries a thread
+    assert np.abs(out.numpy() - reference).max() <= 1e-14 * np.abs(reference).max()
+
+
 @pytest.mark.parametrize("name", ["lumens", "solid", "singular"])
 def test_multigrid_cg_equals_the_direct_solve(device, name):
     fluid, lo, hi = _case(name)
