@@ -151,7 +151,8 @@ def in_precision(w: weights5, real: Any):
 @wp.func
 def point_stencil_in(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: int, real: Any):
     """``point_stencil`` with the weights in the field's precision, each axis rounded as soon as it is
-    evaluated: one axis's float64 weights live at a time (10 registers, not 30)."""
+    evaluated, so that one axis's float64 weights are live at a time (ptxas, sm_90, float32: the
+    atomic spread 88 -> 78 registers a thread, the interpolation 80 -> 79)."""
     s = face_position(x, a, origin, inv_h)
     width = support_of(kernel)
     start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
