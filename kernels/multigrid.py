@@ -3,8 +3,9 @@
 Levels: the fine cells (level 0, the operator of ``cg.coded_stencil``) and coarser grids made by
 aggregating 2 x 2 x 2 cells (a last aggregate of an odd-sized axis has one cell along it). A coarse
 level's operator is stored as face weights to the + neighbour (``wx``, ``wy``, ``wz``), its full
-diagonal ``diag``, its Dirichlet (lumen) part ``dirichlet`` and the Jacobi factor ``smooth`` = omega / diag (0 where the diagonal is 0: an
-aggregate of solid cells only, which then never changes). Transfers are piecewise constant: the
+diagonal ``diag``, its Dirichlet (lumen) part ``dirichlet`` and the Jacobi factor ``smooth`` =
+omega / diag (0 where the diagonal is 0: an aggregate of solid cells only, which then never
+changes). Transfers are piecewise constant: the
 restriction sums the children, the prolongation copies the parent to each child (its transpose),
 so that the V-cycle is symmetric. The coarsest level is solved by a dense (pseudo-)inverse.
 
@@ -203,7 +204,8 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
 def mg_dense(inverse: wp.array2d(dtype=Any), rhs: wp.array(dtype=Any), out: wp.array(dtype=Any)):
     """out = inverse rhs on the coarsest level; one block per row (launched tiled), each thread a
     strided part of the row, summed in the block (one thread a row kept 14 us of dependent loads a
-    V-cycle on the H100). On the CPU a block is one thread, which takes the whole row."""
+    V-cycle on the H100). On the CPU a block is one thread, which takes the whole row, unless Warp's
+    cooperative CPU blocks are on (the test that checks the block sum turns them on)."""
     row, lane = wp.tid()
     total = type(rhs[0])(0.0)
     for col in range(lane, rhs.shape[0], wp.block_dim()):

@@ -1,4 +1,4 @@
-import numpy as np, warp as wp, time
+import numpy as np, warp as wp
 wp.config.quiet = True
 from zfwarp.scene import load_scene
 from zfwarp.bench import _pressure_solvers
