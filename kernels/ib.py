@@ -150,16 +150,10 @@ def in_precision(w: weights5, real: Any):
 
 @wp.func
 def point_stencil_in(x: Any, a: int, origin: wp.vec3d, inv_h: wp.float64, kernel: int, real: Any):
-    """``point_stencil`` with the weights in the field's precision, each axis rounded as soon as it is
-    evaluated, so that one axis's float64 weights are live at a time (ptxas, sm_90, float32: the
-    atomic spread 88 -> 78 registers a thread, the interpolation 80 -> 79)."""
-    s = face_position(x, a, origin, inv_h)
-    width = support_of(kernel)
-    start = wp.vec3i(stencil_start(s[0], width), stencil_start(s[1], width), stencil_start(s[2], width))
-    wx = in_precision(axis_weights(s[0], start[0], width, kernel), real)
-    wy = in_precision(axis_weights(s[1], start[1], width, kernel), real)
-    wz = in_precision(axis_weights(s[2], start[2], width, kernel), real)
-    return start, wx, wy, wz
+    """``point_stencil`` with the weights rounded to the field's precision (ptxas, sm_90, float32:
+    the atomic spread 88 -> 78 registers a thread, the interpolation 80 -> 79)."""
+    start, wx, wy, wz = point_stencil(x, a, origin, inv_h, kernel)
+    return start, in_precision(wx, real), in_precision(wy, real), in_precision(wz, real)
 
 
 @wp.func

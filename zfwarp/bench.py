@@ -162,17 +162,27 @@ def _pressure_solvers(scene, real, device: str):
     return make, rhs
 
 
-def _iteration_ms(timer, poisson, repeat: int) -> float:
-    """One CG iteration of ``poisson``: a block of 10 (a CUDA graph on the GPU), timed, divided by 10."""
+# what ``_block_ms`` times at once: 10 CG iterations, or 10 copies of a launch
+TIMING_BLOCK = 10
+
+
+def _block_ms(timer, enqueue_block, device: str, repeat: int) -> float:
+    """``enqueue_block`` (which enqueues TIMING_BLOCK of something) timed and divided by TIMING_BLOCK: on
+    the GPU as one captured CUDA graph, so that the device's own time is timed, not the host's launch
+    rate."""
     import warp as wp
 
-    block = 10
-    if poisson.is_cuda:
-        with wp.ScopedCapture(device=poisson.device) as capture:
-            poisson._iterate(block)
+    if wp.get_device(device).is_cuda:
+        with wp.ScopedCapture(device=device) as capture:
+            enqueue_block()
         graph = capture.graph
-        return timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
-    return timer(lambda: poisson._iterate(block), max(1, repeat // 5)) / block
+        return timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / TIMING_BLOCK
+    return timer(enqueue_block, max(1, repeat // 5)) / TIMING_BLOCK
+
+
+def _iteration_ms(timer, poisson, repeat: int) -> float:
+    """One CG iteration of ``poisson``: a block of iterations (a CUDA graph on the GPU), timed, divided."""
+    return _block_ms(timer, lambda: poisson._iterate(TIMING_BLOCK), poisson.device, repeat)
 
 
 def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") -> None:
@@ -209,18 +219,12 @@ def _bench_pressure(record, timer, poisson, rhs, repeat: int, suffix: str = "") 
 
 
 def _launch_ms(timer, cmd, device: str, repeat: int) -> float:
-    """One recorded launch alone: 10 in a CUDA graph on the GPU (so that the launch's own latency on the
-    device is timed, not the host's launch rate), timed, divided by 10."""
-    import warp as wp
+    """One recorded launch alone: a block of copies (a CUDA graph on the GPU), timed, divided."""
+    def copies():
+        for _ in range(TIMING_BLOCK):
+            cmd.launch()
 
-    block = 10
-    if wp.get_device(device).is_cuda:
-        with wp.ScopedCapture(device=device) as capture:
-            for _ in range(block):
-                cmd.launch()
-        graph = capture.graph
-        return timer(lambda: wp.capture_launch(graph), max(1, repeat // 5)) / block
-    return timer(cmd.launch, repeat)
+    return _block_ms(timer, copies, device, repeat)
 
 
 def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) -> None:
