@@ -77,6 +77,15 @@ def _random_rhs(fluid, singular, seed):
     return b - b.mean() if singular else b
 
 
+def _aggregation(shape):
+    """The piecewise-constant prolongation from the 2 x 2 x 2 aggregates of ``shape`` (scipy)."""
+    nc = tuple((m + 1) // 2 for m in shape)
+    i, j, k = np.meshgrid(*(np.arange(m) for m in shape), indexing="ij")
+    parent = ((i // 2 * nc[1] + j // 2) * nc[2] + k // 2).ravel()
+    size = int(np.prod(shape))
+    return sp.csr_matrix((np.ones(size), (np.arange(size), parent)), shape=(size, int(np.prod(nc)))), nc
+
+
 def test_coarse_operator_is_the_scaled_galerkin_product():
     """The host's face-weight coarsening equals scale P^T A P (piecewise-constant P, scipy), with
     solid cells, lumen faces and odd sizes."""
@@ -99,34 +108,22 @@ def test_coarse_operator_is_the_scaled_galerkin_product():
     codes[:, :, -1] |= (128 * (hi & fluid[:, :, -1])).astype(np.uint8)
     A = assemble(fluid, lo, hi)
     assert np.array_equal(multigrid.dense_operator(*multigrid.fine_operator(codes)), A.toarray())
-    nc = tuple((m + 1) // 2 for m in shape)
-    i, j, k = np.meshgrid(*(np.arange(m) for m in shape), indexing="ij")
-    parent = ((i // 2 * nc[1] + j // 2) * nc[2] + k // 2).ravel()
-    P = sp.csr_matrix((np.ones(fluid.size), (np.arange(fluid.size), parent)), shape=(fluid.size, int(np.prod(nc))))
+    P, _ = _aggregation(shape)
     coarse = multigrid.coarsen(*multigrid.fine_operator(codes), scale=0.6)
     np.testing.assert_allclose(multigrid.dense_operator(*coarse), 0.6 * (P.T @ A @ P).toarray(), atol=1e-13)
 
 
-def _aggregation(shape):
-    """The piecewise-constant prolongation from the 2 x 2 x 2 aggregates of ``shape`` (scipy)."""
-    nc = tuple((m + 1) // 2 for m in shape)
-    i, j, k = np.meshgrid(*(np.arange(m) for m in shape), indexing="ij")
-    parent = ((i // 2 * nc[1] + j // 2) * nc[2] + k // 2).ravel()
-    size = int(np.prod(shape))
-    return sp.csr_matrix((np.ones(size), (np.arange(size), parent)), shape=(size, int(np.prod(nc)))), nc
-
-
-def _v_cycle_model(A0, shape, r, omega=multigrid.OMEGA, scale=multigrid.COARSE_SCALE):
+def _v_cycle_model(A0, shape, r, coarsest_cells, omega=multigrid.OMEGA, scale=multigrid.COARSE_SCALE):
     """z = M r by the module docstring's V-cycle in float64 numpy: level 0 from the scipy assembly,
     each coarse level scale P^T A P, one damped Jacobi sweep before and after each correction, the
-    coarsest level by the pseudo-inverse."""
+    first level of at most ``coarsest_cells`` by the pseudo-inverse."""
     operators, transfers, shapes = [A0.tocsr()], [], [shape]
     while True:
         P, nc = _aggregation(shapes[-1])
         transfers.append(P)
         operators.append((scale * (P.T @ operators[-1] @ P)).tocsr())
         shapes.append(nc)
-        if int(np.prod(nc)) <= multigrid.COARSEST_CELLS:
+        if int(np.prod(nc)) <= coarsest_cells:
             break
 
     def sweep(A, v):
@@ -158,8 +155,25 @@ def test_the_v_cycle_equals_a_numpy_model_of_it(device, name, cells_per_thread):
     r = _random_rhs(fluid, not (lo.any() or hi.any()), seed=6)
     z = wp.zeros(fluid.size, dtype=wp.float64, device=device)
     solver.precondition(wp.array(r, dtype=wp.float64, device=device), z)
-    z_ref, shapes = _v_cycle_model(assemble(fluid, lo, hi), fluid.shape, r)
+    z_ref, shapes = _v_cycle_model(assemble(fluid, lo, hi), fluid.shape, r, solver.multigrid.coarsest_cells)
     assert solver.multigrid.shapes == shapes
+    assert np.abs(z.numpy() - z_ref).max() <= 1e-12 * np.abs(z_ref).max()
+
+
+def test_the_v_cycle_with_cudas_larger_coarsest_level_equals_the_numpy_model(device):
+    """CUDA's coarsest level (up to COARSEST_CELLS_CUDA cells) on any device: a 16 x 16 x 30 box with
+    disc lumens stops at 8 x 8 x 15 (960 cells, a 960 x 960 dense solve) instead of going on to
+    4 x 4 x 8 as the CPU's choice does."""
+    shape = (16, 16, 30)
+    fluid, lumen = np.ones(shape, bool), _disc(shape, 5.0)
+    solver = _solver(device, fluid, lumen, lumen)
+    solver.multigrid = multigrid.MultigridPreconditioner(shape, solver._codes, wp.float64, device,
+                                                         coarsest_cells=multigrid.COARSEST_CELLS_CUDA)
+    r = _random_rhs(fluid, False, seed=8)
+    z = wp.zeros(fluid.size, dtype=wp.float64, device=device)
+    solver.precondition(wp.array(r, dtype=wp.float64, device=device), z)
+    z_ref, shapes = _v_cycle_model(assemble(fluid, lumen, lumen), shape, r, multigrid.COARSEST_CELLS_CUDA)
+    assert solver.multigrid.shapes == shapes == [shape, (8, 8, 15)]
     assert np.abs(z.numpy() - z_ref).max() <= 1e-12 * np.abs(z_ref).max()
 
 

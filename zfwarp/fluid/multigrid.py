@@ -34,12 +34,16 @@ import warp as wp
 from ..kernels import cg
 from ..kernels import multigrid as mg
 
-# Coarsen until a level has at most this many cells; its dense pseudo-inverse is then at most
-# 1024 x 1024 (4 MB float32) and one matrix-vector product a cycle. At 512 the fine and coarse
-# scenes had a sixth level (4 x 4 x 8): 1024 stops at 7 x 7 x 16, one restriction and one
-# prolongation fewer a V-cycle, and its exact solve takes 16 -> 14 (fine) and 14 -> 12 (coarse)
-# iterations of a cold solve (random right-hand side, float32, rtol 1e-5).
-COARSEST_CELLS = 1024
+# Coarsen until a level has at most this many cells; its dense pseudo-inverse is then one
+# matrix-vector product a cycle of at most that size squared. On CUDA, where a level's launches cost
+# latency more than bytes: 1024 (4 MB float32); at 512 the fine and coarse scenes had a sixth level
+# (4 x 4 x 8), 1024 stops at 7 x 7 x 16 (one restriction and one prolongation fewer a V-cycle) and
+# its exact solve takes 16 -> 14 (fine) and 14 -> 12 (coarse) iterations of a cold solve (random
+# right-hand side, float32, rtol 1e-5). On the CPU, whose launches are one thread, the product's
+# n^2 is what counts: 512 (at 1024 the bench's 32 x 32 x 64 grid spent 2.0 ms a V-cycle in its
+# 1024 x 1024 product, against 0.07 ms for the two launches and the product it replaced).
+COARSEST_CELLS_CUDA = 1024
+COARSEST_CELLS_CPU = 512
 # Threads that share a row of the coarsest solve's product (on CUDA: one row of at most 1024 entries).
 DENSE_BLOCK = 128
 # Jacobi damping; below 1 the preconditioner is positive definite (module docstring).
@@ -131,8 +135,11 @@ class MultigridPreconditioner:
     that update r, ``mg_cg_start`` / ``mg_cg_update``); ``record`` gives the launches that follow."""
 
     def __init__(self, shape, codes: wp.array, real, device: str, omega: float = OMEGA,
-                 scale: float = COARSE_SCALE, coarsest_cells: int = COARSEST_CELLS):
+                 scale: float = COARSE_SCALE, coarsest_cells: int | None = None):
         self.shape = tuple(shape)
+        if coarsest_cells is None:
+            coarsest_cells = COARSEST_CELLS_CUDA if wp.get_device(device).is_cuda else COARSEST_CELLS_CPU
+        self.coarsest_cells = coarsest_cells
         self.real = real
         self.device = device
         self.omega = real(omega)
