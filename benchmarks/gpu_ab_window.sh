@@ -9,9 +9,13 @@
 # OLD_SITE is a directory holding the older version's package as zfwarp/ (its kernels/ copied into
 # zfwarp/kernels), put ahead of PYTHONPATH for the "old" runs. STAGES (default "profile coarse bench
 # agreement"), comma or space separated, so that a window can be spent in short calls:
+# 0. cuda_tests: the tests of the multigrid and IB kernels on CUDA alone (`pytest -k cuda`: the tests'
+#    device fixture adds cuda where there is one), into OUT_DIR/cuda_tests.txt; run it before
+#    anything long after a kernel change that has not yet run on a GPU;
 # 1. profile: the fine scene (configs/zebrafish.toml, chunked spreading) with each version,
-#    benchmarks/step_profile.py of that version, 40 steps, outlet every step; the fine model is
-#    built once (in the background, 35-90 s on 16 cores) and read by both;
+#    benchmarks/step_profile.py of that version (the newer one where OLD_SITE has none), 40 steps,
+#    the outlet as the scene ships it; the fine model is built once (in the background, 35-90 s on
+#    16 cores) and read by both;
 # 2. coarse: the same for configs/zebrafish_coarse.toml (the IB tube, chunked spreading);
 #    fine_k10: the newer version alone on the fine scene with the outlet every 10 steps (its step as
 #    blocks of 10, one graph a block), whatever the scene file ships;
@@ -34,6 +38,13 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/card.txt"
 OLD_PATH="$(cd "$OLD_SITE" && pwd):${PYTHONPATH:-}"
 
+if stage cuda_tests; then
+  timeout 200 python3 -P -m pytest -q -k cuda -p no:cacheprovider tests/test_multigrid.py tests/test_ib_sorted_spreading.py \
+    tests/test_ib.py > "$OUT/cuda_tests.txt" 2>&1
+  echo "cuda_tests rc=$? t=$SECONDS s" | tee -a "$OUT/cuda_tests.txt"
+  grep -v Warn "$OUT/cuda_tests.txt" | tail -8 | cut -c1-200
+fi
+
 if { stage profile || stage fine_k10; } && [ ! -f $SCENES/fine/model.h5 ] && ! pgrep -f "build_valve --config configs/zebrafish.toml" > /dev/null; then
   (nice -n 10 python3 -P -m zfwarp.build_valve --config configs/zebrafish.toml --out $SCENES/fine --no-pictures \
     > $SCENES/build.log 2>&1 &)
@@ -48,6 +59,9 @@ profile() {
     left 520 || return
     if [ $version = old ]; then
       SCRIPT="$OLD_SITE/step_profile.py"; RUNPATH=$OLD_PATH
+      # before the twelfth session the script timed the first block's capture inside block_step_ms
+      # (docs/performance.md entry 24): the newer one times both versions alike where their APIs agree
+      [ -f "$SCRIPT" ] || SCRIPT=benchmarks/step_profile.py
     else
       SCRIPT=benchmarks/step_profile.py; RUNPATH=${PYTHONPATH:-}
     fi

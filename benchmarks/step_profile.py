@@ -10,7 +10,9 @@ Numbers a step, after 20 steps from rest:
 - ``graph_ms``: the step's captured graph replayed ``--steps`` times back to back (the device's
   time for the step; the host only launches);
 - with an outlet block of K > 1 steps, ``block_step_ms`` and ``block_graph_ms``: the same through
-  ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K;
+  ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K, after a
+  first block that captures the graph (``block_capture_ms``, the whole first block; before the
+  twelfth session it was inside ``block_step_ms``, which it raised by its share of the blocks);
 - ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
   activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps, from the state
   the replays above left (a solve from rest takes fewer CG iterations than one in a running flow).
@@ -108,6 +110,9 @@ def main(argv=None) -> int:
             while sim.steps_into_block:  # to a block's start
                 sim.step()
             blocks = max(1, args.steps // block)
+            # the first block captures its graph (its launches and the instantiation):
+            # timed apart, so that block_step_ms is the time loop's steady cost
+            out["block_capture_ms"] = wall_ms(lambda: sim.advance(block), 1, args.device)
             before = len(poisson.iterations)
             out["block_step_ms"] = wall_ms(lambda: sim.advance(block), blocks, args.device) / block
             out["block_step_cg_iterations_mean"] = iterations_since(before)
