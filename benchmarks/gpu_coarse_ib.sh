@@ -9,7 +9,10 @@
 #     bash benchmarks/gpu_coarse_ib.sh OUT_DIR [LIMIT_S] [SPREADING] [DT_S] [CONFIG]
 #
 # DT_S replaces the scene's dt (2e-6 s): at the paper's dt the second cycle went unstable at t = 0.467 s
-# with the first calibrated curve (benchmarks/results/2026-12-13-h100-session7). CONFIG (default
+# with the first calibrated curve (benchmarks/results/2026-12-13-h100-session7), and the default scene
+# with the paper scenes' start-up and the second-cycle curve fails its second closure at its own dt
+# but passes at three quarters of it (benchmarks/results/2026-12-14-session12-cpu): 1.5e-6 is the dt
+# to try first (426,667 steps, ~8 minutes on an H100: two calls). CONFIG (default
 # configs/zebrafish_coarse.toml) runs another scene the same way, e.g. configs/zebrafish_coarse_mask.toml,
 # so that its pictures can be drawn here too; SPREADING replaces the scene's spreading line where it has
 # one (the solid-cell scenes have none: they spread atomic). When the run is complete it packs
