@@ -12,8 +12,10 @@
 # Then, on the GPU machine, in the repository root:
 #     call 1, carry [".gpu/xa"]:  mkdir -p /tmp/xparts && cp .gpu/xa/xpart00 /tmp/xparts/
 #     call 2, carry [".gpu/xb"]:  bash .gpu/xb/install.sh && export PYTHONPATH=/tmp/site && python3 -P -m zfwarp.bench ...
-# install.sh joins the parts, checks the hash, unpacks warp into /tmp/site and copies zfwarp/ and
-# kernels/ (as zfwarp.kernels) beside it.
+# install.sh joins the parts, checks the hash, unpacks warp into /tmp/site (with Python's tarfile, so
+# no xz binary is needed there) and copies zfwarp/ and kernels/ (as zfwarp.kernels) beside it. Checked
+# here (the unpacked warp imports and runs); on the GPU machine not yet: the twelfth session's two
+# calls with it were taken back before they returned.
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
 for part in .gpu/wp1/part00 .gpu/wp2/part01 .gpu/wp3/part02 .gpu/wp3/SHA256; do
@@ -35,7 +37,7 @@ cat > .gpu/xb/install.sh <<'EOF'
 set -euo pipefail
 cat /tmp/xparts/xpart00 .gpu/xb/xpart01 > /tmp/warp.tar.xz
 echo "$(cat .gpu/xb/SHA256)  /tmp/warp.tar.xz" | sha256sum -c -
-mkdir -p /tmp/site && tar -xJf /tmp/warp.tar.xz -C /tmp/site
+mkdir -p /tmp/site && python3 -c "import tarfile; tarfile.open('/tmp/warp.tar.xz').extractall('/tmp/site')"
 rm -rf /tmp/site/zfwarp && cp -r zfwarp /tmp/site/zfwarp && rm -rf /tmp/site/zfwarp/kernels && cp -r kernels /tmp/site/zfwarp/kernels
 PYTHONPATH=/tmp/site python3 -P -c "import warp, zfwarp; print('warp', warp.__version__, 'zfwarp from', zfwarp.__file__)"
 EOF
