@@ -5,9 +5,9 @@ aggregating 2 x 2 x 2 cells (a last aggregate of an odd-sized axis has one cell 
 level's operator is stored as face weights to the + neighbour (``wx``, ``wy``, ``wz``), its full
 diagonal ``diag``, its Dirichlet (lumen) part ``dirichlet`` and the Jacobi factor ``smooth`` =
 omega / diag (0 where the diagonal is 0: an aggregate of solid cells only, which then never
-changes). Transfers are piecewise constant: the
-restriction sums the children, the prolongation copies the parent to each child (its transpose),
-so that the V-cycle is symmetric. The coarsest level is solved by a dense (pseudo-)inverse.
+changes). Transfers are piecewise constant: the restriction sums the children, the prolongation
+copies the parent to each child (its transpose), so that the V-cycle is symmetric. The coarsest
+level is solved by a dense (pseudo-)inverse.
 
 One V-cycle, z = M r, with one damped Jacobi sweep before and after each coarse correction:
 
