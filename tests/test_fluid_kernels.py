@@ -66,6 +66,23 @@ def test_force_on_fluid_at_rest_gives_dt_f_over_rho_before_projection(device):
     assert np.abs(u).max() < 1e-14 and np.abs(v).max() < 1e-14
 
 
+def test_the_force_components_are_disjoint_views_that_one_zeroing_clears(device):
+    """The three force components share one allocation (one memset a coupled step): each view has
+    its face array's shape, writing one leaves the others as they were, and ``zero_force`` clears
+    all three."""
+    lo, hi = _lumens()
+    solver = FluidSolver(GRID, FluidBoundary(lo, hi), 1.0, 0.04, "float32", device, PressureSolverConfig(rtol=1e-5))
+    rng = np.random.default_rng(4)
+    fields = [rng.standard_normal(GRID.face_shape(a)).astype(np.float32) for a in range(3)]
+    for f, values in zip(solver.state.force, fields):
+        f.assign(values)
+    for a, f in enumerate(solver.state.force):
+        assert f.shape == GRID.face_shape(a) and (f.ptr - solver.state.force[0].ptr) % 256 == 0
+        np.testing.assert_array_equal(f.numpy(), fields[a])
+    solver.zero_force()
+    assert all(not f.numpy().any() for f in solver.state.force)
+
+
 def test_solid_cells_make_the_same_duct_as_the_box_walls(device):
     """A 6 x 4 duct cut out of a 10 x 8 box by solid cells (the tube mask) is the 6 x 4 box:
     pressure-driven flow from rest, 30 steps with advection, equal to round-off (float64)."""

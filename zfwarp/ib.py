@@ -350,8 +350,7 @@ class IBIntegrator:
         s, c, fluid = self.structure, self.coupling, self.fluid
         r = s.real
         x = s.positions
-        for f in fluid.state.force:
-            f.zero_()
+        fluid.zero_force()
         where = x
         if self.scheme == "midpoint":
             c.interpolate(x, fluid.state.velocity, self._u_start)

@@ -32,6 +32,25 @@ def face_strides(shape) -> wp.vec2i:
     return wp.vec2i(shape[1] * shape[2], shape[2])
 
 
+def face_views(storage: wp.array, grid: Grid) -> tuple[wp.array, wp.array, wp.array]:
+    """The three face arrays of ``grid`` as views into one flat ``storage`` of ``face_storage_size``
+    elements, each starting on a 256-byte boundary (so that a warp's loads stay aligned)."""
+    views, start = [], 0
+    for a in range(3):
+        shape = grid.face_shape(a)
+        views.append(storage[start:start + int(np.prod(shape))].reshape(shape))
+        start += _aligned(int(np.prod(shape)))
+    return tuple(views)
+
+
+def face_storage_size(grid: Grid) -> int:
+    return sum(_aligned(int(np.prod(grid.face_shape(a)))) for a in range(3))
+
+
+def _aligned(count: int) -> int:
+    return -(-count // 64) * 64  # 64 elements: 256 bytes in float32, 512 in float64
+
+
 def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
     """The a-faces (i, j, k) whose momentum stencil reads a ghost value (the layer at each wall of
     the box) or the solid (a cell within one of a solid cell on either side): those that
@@ -93,10 +112,12 @@ class FluidSolver:
                                       extrapolate=pressure_solver.warm_start == "extrapolate", flags=self.flags,
                                       preconditioner=pressure_solver.preconditioner)
         zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
+        # the body force's three components in one allocation: a coupled step zeroes them in one memset
+        self._force_storage = wp.zeros(face_storage_size(grid), dtype=self.real, device=device)
         self.state = FluidState(
             velocity=tuple(zeros(a) for a in range(3)),
             pressure=self.poisson.solution.reshape(grid.shape),
-            force=tuple(zeros(a) for a in range(3)),
+            force=face_views(self._force_storage, grid),
         )
         # (P at the z = 0 lumen, P at the top lumen) of the step, read by the kernels on the device
         self.lumen_pressure = wp.zeros(2, dtype=self.real, device=device)
@@ -232,6 +253,10 @@ class FluidSolver:
         for cmd in self._project:
             cmd.set_param_by_name("grad_scale", self.real(dt_s / (self.rho * self.grid.h_cm)))
             cmd.launch()
+
+    def zero_force(self) -> None:
+        """f = 0 on every face (one memset: the components share an allocation), before a spreading."""
+        self._force_storage.zero_()
 
     def account_step(self, dt_s: float) -> None:
         """The host's record of a step that ``enqueue_step`` (or a replay of it) put on the device."""
