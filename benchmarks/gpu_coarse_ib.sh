@@ -18,7 +18,7 @@
 # one (the solid-cell scenes have none: they spread atomic). When the run is complete it packs
 # summary.json, the time series and the snapshots that the report and the pictures read
 # (benchmarks/thin_run.py) into OUT_DIR/LABEL_two_cycles.tar (LABEL: the config's name), and copies
-# model.h5 beside it (a call returns at most 8 files).
+# model.h5 beside it (a call returns at most 8 files); while it is not, OUT_DIR/timeseries_partial.h5.
 set -u
 OUT=${1:?usage: bash benchmarks/gpu_coarse_ib.sh OUT_DIR [LIMIT_S] [SPREADING] [DT_S] [CONFIG]}
 LIMIT_S=${2:-570}
@@ -48,5 +48,7 @@ if [ $RC -eq 0 ] && [ -f $RUN/summary.json ]; then
   rm -rf $THIN && python3 -P benchmarks/thin_run.py $RUN $THIN && cp $SCENE $THIN/ && mv $THIN/model.h5 "$OUT/"
   tar -cf "$OUT/${LABEL}_two_cycles.tar" -C $THIN . && ls -la $THIN "$OUT"
 else
-  ls $RUN | tail -3
+  # the time series so far comes back too, so that a lease lost before the next call still shows how
+  # far the run got and how it went (the closing transients)
+  ls $RUN | tail -3 && [ -f $RUN/timeseries.h5 ] && cp $RUN/timeseries.h5 "$OUT/timeseries_partial.h5"
 fi
