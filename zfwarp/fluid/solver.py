@@ -34,7 +34,7 @@ def face_strides(shape) -> wp.vec2i:
 
 def face_views(storage: wp.array, grid: Grid) -> tuple[wp.array, wp.array, wp.array]:
     """The three face arrays of ``grid`` as views into one flat ``storage`` of ``face_storage_size``
-    elements, each starting on a 256-byte boundary (so that a warp's loads stay aligned)."""
+    elements, each starting on a 256-byte boundary (so that a CUDA warp's loads stay aligned)."""
     views, start = [], 0
     for a in range(3):
         shape = grid.face_shape(a)
