@@ -32,23 +32,15 @@ def face_strides(shape) -> wp.vec2i:
     return wp.vec2i(shape[1] * shape[2], shape[2])
 
 
-def face_views(storage: wp.array, grid: Grid) -> tuple[wp.array, wp.array, wp.array]:
-    """The three face arrays of ``grid`` as views into one flat ``storage`` of ``face_storage_size``
-    elements, each starting on a 256-byte boundary (so that a CUDA warp's loads stay aligned)."""
-    views, start = [], 0
-    for a in range(3):
-        shape = grid.face_shape(a)
-        views.append(storage[start:start + int(np.prod(shape))].reshape(shape))
-        start += _aligned(int(np.prod(shape)))
-    return tuple(views)
-
-
-def face_storage_size(grid: Grid) -> int:
-    return sum(_aligned(int(np.prod(grid.face_shape(a)))) for a in range(3))
-
-
-def _aligned(count: int) -> int:
-    return -(-count // 64) * 64  # 64 elements: 256 bytes in float32, 512 in float64
+def faces_in_one_allocation(grid: Grid, dtype, device: str) -> tuple[wp.array, tuple[wp.array, wp.array, wp.array]]:
+    """A zeroed flat array and the three face arrays of ``grid`` as views into it, each starting at a
+    multiple of 64 elements (a 256-byte boundary or better, so that a CUDA warp's loads stay aligned):
+    one memset clears all three."""
+    sizes = [int(np.prod(grid.face_shape(a))) for a in range(3)]
+    starts = np.concatenate([[0], np.cumsum([-(-n // 64) * 64 for n in sizes])])
+    storage = wp.zeros(int(starts[-1]), dtype=dtype, device=device)
+    views = tuple(storage[int(starts[a]):int(starts[a]) + sizes[a]].reshape(grid.face_shape(a)) for a in range(3))
+    return storage, views
 
 
 def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
@@ -113,11 +105,11 @@ class FluidSolver:
                                       preconditioner=pressure_solver.preconditioner)
         zeros = lambda a: wp.zeros(grid.face_shape(a), dtype=self.real, device=device)  # noqa: E731
         # the body force's three components in one allocation: a coupled step zeroes them in one memset
-        self._force_storage = wp.zeros(face_storage_size(grid), dtype=self.real, device=device)
+        self._force_storage, force = faces_in_one_allocation(grid, self.real, device)
         self.state = FluidState(
             velocity=tuple(zeros(a) for a in range(3)),
             pressure=self.poisson.solution.reshape(grid.shape),
-            force=face_views(self._force_storage, grid),
+            force=force,
         )
         # (P at the z = 0 lumen, P at the top lumen) of the step, read by the kernels on the device
         self.lumen_pressure = wp.zeros(2, dtype=self.real, device=device)
