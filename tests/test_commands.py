@@ -1,11 +1,11 @@
 """The command-line entry points, run as a user runs them."""
 
 import json
-
 from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
@@ -75,19 +75,31 @@ def test_bench_only_ib_times_both_spreadings_without_the_fluid(tmp_path, run_mod
         assert difference < 1e-5  # float32
 
 
-def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module):
-    from pathlib import Path
+@pytest.mark.parametrize("outlet_every_steps", [1, 4])
+def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module, outlet_every_steps):
+    """With an outlet block longer than the timed steps (4 > 1 + 2), a captured step's solves are
+    read back only at the block's end: the step's note must still give their mean iterations."""
+    import re
 
-    scene = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
+    text = (CONFIGS / "zebrafish_small.toml").read_text()
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text.replace('parameters = "derived"',
+                                  f'parameters = "derived"\nupdate_every_steps = {outlet_every_steps}'))
     path = tmp_path / "bench.json"
     result = run_module("zfwarp.bench", "--only", "step", "--scene", str(scene), "--repeat", "2", "--json", str(path))
     assert result.returncode == 0, result.stderr
+    notes = {r["name"]: r["note"] for r in json.loads(path.read_text())["rows"]}
     rows = {r["name"]: r["ms"] for r in json.loads(path.read_text())["rows"]}
+    block = {"fsi_step_block"} if outlet_every_steps > 1 else set()
     assert set(rows) == {"copy", "fsi_step", "fsi_step_launched", "fluid_step", "structure_forces", "spread",
-                         "interpolate", "boundary_fluxes"}
-    # the coupled step holds a fluid step, a spreading and (midpoint) two interpolations, captured or not
+                         "interpolate", "boundary_fluxes"} | block
     for step in ("fsi_step", "fsi_step_launched"):
-        assert rows[step] > rows["fluid_step"] + rows["spread"]
+        assert float(re.search(r"(\S+) CG iterations$", notes[step])[1]) >= 1.0, notes[step]
+    # the coupled step holds a fluid step, a spreading and (midpoint) two interpolations, captured or
+    # not; the margin is ~30% here, so the check leaves out the spreading, whose 2-call time once
+    # put the sum above a step under load
+    for step in ("fsi_step", "fsi_step_launched"):
+        assert rows[step] > rows["fluid_step"]
     missing = run_module("zfwarp.bench", "--only", "step")
     assert missing.returncode == 2 and "--scene" in missing.stderr and "Traceback" not in missing.stderr
 

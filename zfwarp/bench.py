@@ -248,13 +248,14 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
         poisson = sim.fluid.poisson
         before = len(poisson.iterations)
         how = "one captured graph a step" if graph else "launched kernel by kernel"
-        record("fsi_step" if graph else "fsi_step_launched", timer(sim.step, repeat), None,
+        step_ms = timer(sim.step, repeat)
+        while sim.steps_into_block:  # to a block's start, where a graph's solves are read back
+            sim.step()
+        record("fsi_step" if graph else "fsi_step_launched", step_ms, None,
                f"{scene.name}: the whole coupled step, {how}, "
                f"{float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
         block = sim.outlet_every_steps
         if graph and block > 1:
-            while sim.steps_into_block:  # to a block's start
-                sim.step()
             record("fsi_step_block", timer(lambda: sim.advance(block), repeat) / block, None,
                    f"{scene.name}: the whole coupled step, a block of {block} steps one captured graph")
     p_v, p_ao, dt = sim.last.p_v_dyn_cm2, sim.last.p_ao_dyn_cm2, sim.dt_s
