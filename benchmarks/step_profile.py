@@ -13,12 +13,16 @@ Numbers a step, after 20 steps from rest:
   ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K, after a
   first block that captures the graph (``block_capture_ms``, the whole first block; before the
   twelfth session it was inside ``block_step_ms``, which it raised by its share of the blocks);
-- ``kernels``: every kernel, memset and copy of one launched step, timed on the device by Warp's
-  activity timing (``wp.timing_begin``), summed by name over ``--steps`` / 10 steps, from the state
-  the replays above left (a solve from rest takes fewer CG iterations than one in a running flow).
-  On CUDA the solve's blocks of ``check_every`` iterations are captured graphs themselves, whose
-  kernels the activity timing does not list: the table holds a solve's first iteration, and
-  graph_ms less the table's sum is the rest of the solve and the gaps between kernels.
+- ``kernels``: every kernel, memset and copy of one launched step, summed by name over ``--steps`` /
+  10 steps, from the state the replays above left and one step more (a solve from rest takes fewer
+  CG iterations than one in a running flow); ``kernels_launched_step_ms``, those steps' wall time a
+  step. On CUDA they are timed on the device by Warp's activity timing (``wp.timing_begin``); the
+  solve's blocks of ``check_every`` iterations are captured graphs themselves, whose kernels the
+  activity timing does not list: the table holds a solve's first iteration, and graph_ms less the
+  table's sum is the rest of the solve and the gaps between kernels. On the CPU, where a launch
+  returns when it has run, by the wall time of each launch, memset and copy (``CpuActivityTiming``):
+  the whole solve is listed, and kernels_launched_step_ms less the table's sum is the host's Python
+  between them.
 Each comes with the mean CG iterations of its solves (``*_cg_iterations_mean``): the four run
 different steps, whose solves may take different numbers of iterations, so compare their times
 where these agree. The gap between step_ms and graph_ms is then the host's part: its read-backs
@@ -51,24 +55,64 @@ def wall_ms(fn, count: int, device: str) -> float:
     return 1e3 * (time.perf_counter() - t0) / count
 
 
-def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[list[dict], float]:
+class CpuActivityTiming:
+    """Warp's activity timing (``wp.timing_begin``) is CUDA's alone. A CPU launch runs to its end
+    before it returns, so its wall time is its time: this wraps the launches (recorded and direct),
+    the memsets and the copies while it is entered, adding each one's wall time to its name."""
+
+    def __init__(self):
+        self.total, self.count = defaultdict(float), defaultdict(int)
+
+    def _timed(self, name_of, fn):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            result = fn(*args, **kwargs)
+            if not kwargs.get("record_cmd"):  # recording a launch runs nothing
+                name = name_of(args)
+                self.total[name] += 1e3 * (time.perf_counter() - t0)
+                self.count[name] += 1
+            return result
+        return wrapper
+
+    def __enter__(self):
+        self._saved = (wp.Launch.launch, wp.launch, wp.array.zero_, wp.copy)
+        launch, direct, zero, copy = self._saved
+        wp.Launch.launch = self._timed(lambda args: args[0].kernel.key, launch)
+        wp.launch = self._timed(lambda args: args[0].key, direct)
+        wp.array.zero_ = self._timed(lambda args: "memset", zero)
+        wp.copy = self._timed(lambda args: "memcpy", copy)
+        return self
+
+    def __exit__(self, *exc):
+        wp.Launch.launch, wp.launch, wp.array.zero_, wp.copy = self._saved
+
+
+def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[list[dict], float, float]:
     """The launched step's device activities from ``state``, summed by name, per step, largest first;
-    and the mean CG iterations of those steps."""
+    the mean CG iterations of those steps; and the steps' wall time a step (ms), which holds the
+    activities (on the CPU, each timed alone) and the host's work between them."""
     sim = Simulation(scene, device, model, graph=False)
     sim.load_state_dict(state)
+    # one step untimed: on the CPU the first touches of the new simulation's pages are a cost of
+    # its first step alone (~35 ms of memsets in the coarse scene's, against 0.7 ms after)
+    sim.step()
     before = len(sim.fluid.poisson.iterations)
-    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET | wp.TIMING_MEMCPY)
-    for _ in range(steps):
-        sim.step()
-    results = wp.timing_end()
-    total, count = defaultdict(float), defaultdict(int)
-    for r in results:
-        total[r.name] += r.elapsed
-        count[r.name] += 1
+    if wp.get_device(device).is_cuda:
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET | wp.TIMING_MEMCPY)
+        step_ms = wall_ms(sim.step, steps, device)
+        total, count = defaultdict(float), defaultdict(int)
+        for r in wp.timing_end():
+            total[r.name] += r.elapsed
+            count[r.name] += 1
+    else:
+        with CpuActivityTiming() as timing:
+            step_ms = wall_ms(sim.step, steps, device)
+        total, count = timing.total, timing.count
     rows = [{"name": name, "ms_per_step": total[name] / steps, "calls_per_step": count[name] / steps}
             for name in total]
     sim.fluid.poisson.finish()
-    return sorted(rows, key=lambda row: -row["ms_per_step"]), float(np.mean(sim.fluid.poisson.iterations[before:]))
+    iterations = float(np.mean(sim.fluid.poisson.iterations[before:]))
+    return sorted(rows, key=lambda row: -row["ms_per_step"]), iterations, step_ms
 
 
 def main(argv=None) -> int:
@@ -120,12 +164,13 @@ def main(argv=None) -> int:
             out["block_graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_block), blocks,
                                             args.device) / block
             out["block_graph_cg_iterations_mean"] = iterations_since(before)
-    if wp.get_device(args.device).is_cuda:
-        rows, iterations = kernel_table(scene, model, args.device, max(1, args.steps // 10), sim.state_dict())
-        out["kernels"] = rows
-        out["kernels_cg_iterations_mean"] = iterations
-        out["kernels_ms_per_step"] = sum(r["ms_per_step"] for r in rows)
-        out["launches_per_step"] = sum(r["calls_per_step"] for r in rows)
+    rows, iterations, launched_ms = kernel_table(scene, model, args.device, max(1, args.steps // 10),
+                                                 sim.state_dict())
+    out["kernels"] = rows
+    out["kernels_cg_iterations_mean"] = iterations
+    out["kernels_launched_step_ms"] = launched_ms
+    out["kernels_ms_per_step"] = sum(r["ms_per_step"] for r in rows)
+    out["launches_per_step"] = sum(r["calls_per_step"] for r in rows)
     text = json.dumps(out, indent=1)
     if args.json:
         args.json.write_text(text + "\n")
