@@ -88,8 +88,8 @@ def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module
     path = tmp_path / "bench.json"
     result = run_module("zfwarp.bench", "--only", "step", "--scene", str(scene), "--repeat", "2", "--json", str(path))
     assert result.returncode == 0, result.stderr
-    notes = {r["name"]: r["note"] for r in json.loads(path.read_text())["rows"]}
-    rows = {r["name"]: r["ms"] for r in json.loads(path.read_text())["rows"]}
+    table = json.loads(path.read_text())["rows"]
+    notes, rows = {r["name"]: r["note"] for r in table}, {r["name"]: r["ms"] for r in table}
     block = {"fsi_step_block"} if outlet_every_steps > 1 else set()
     assert set(rows) == {"copy", "fsi_step", "fsi_step_launched", "fluid_step", "structure_forces", "spread",
                          "interpolate", "boundary_fluxes"} | block
