@@ -249,8 +249,9 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
         before = len(poisson.iterations)
         how = "one captured graph a step" if graph else "launched kernel by kernel"
         step_ms = timer(sim.step, repeat)
-        while sim.steps_into_block:  # to a block's start, where a graph's solves are read back
-            sim.step()
+        if graph:  # a captured step's solves are read back at its block's end (launched: every step)
+            while sim.steps_into_block:
+                sim.step()
         record("fsi_step" if graph else "fsi_step_launched", step_ms, None,
                f"{scene.name}: the whole coupled step, {how}, "
                f"{float(np.mean(poisson.iterations[before:])):.1f} CG iterations")
