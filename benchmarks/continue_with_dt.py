@@ -20,7 +20,7 @@ import numpy as np
 from zfwarp.errors import SolverError
 from zfwarp.output.checkpoint import read_checkpoint
 from zfwarp.scene import load_scene
-from zfwarp.simulation import Simulation
+from zfwarp.timestepping import FSIModel
 from zfwarp.valve.model import load_h5
 
 
@@ -43,7 +43,7 @@ def main() -> int:
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_s=args.dt))
     if args.viscosity_poise is not None:
         scene = dataclasses.replace(scene, fluid=dataclasses.replace(scene.fluid, viscosity_poise=args.viscosity_poise))
-    sim = Simulation(scene, args.device, load_h5(args.checkpoint.parent / "model.h5"), graph=False)
+    sim = FSIModel(scene, args.device, load_h5(args.checkpoint.parent / "model.h5"), graph=False)
     sim.load_state_dict({**saved.arrays, **saved.scalars})
     print(f"from t = {sim.time_s:.6f} s with dt = {args.dt:g} s to {args.until:g} s, viscosity "
           f"{scene.fluid.viscosity_poise:g} P")

@@ -27,7 +27,7 @@ import numpy as np
 
 def run(args) -> int:
     from zfwarp.scene import load_scene
-    from zfwarp.simulation import Simulation
+    from zfwarp.timestepping import FSIModel
     from zfwarp.valve.build import build_valve
     from zfwarp.valve.model import load_h5, save_h5
 
@@ -37,7 +37,7 @@ def run(args) -> int:
     else:
         model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
         save_h5(model, args.model)
-    sim = Simulation(scene, args.device, model, graph={"auto": None, "on": True, "off": False}[args.graph])
+    sim = FSIModel(scene, args.device, model, graph={"auto": None, "on": True, "off": False}[args.graph])
     start = sim.positions_numpy()
     started = time.perf_counter()
     iterations = [sim.step().cg_iterations for _ in range(args.steps)]

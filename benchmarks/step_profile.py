@@ -42,8 +42,8 @@ import numpy as np
 import warp as wp
 
 from zfwarp.scene import load_scene
-from zfwarp.simulate import load_structure
-from zfwarp.simulation import Simulation
+from zfwarp.timestepping import scene_structure
+from zfwarp.timestepping import FSIModel
 
 
 def wall_ms(fn, count: int, device: str) -> float:
@@ -91,7 +91,7 @@ def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[li
     """The launched step's device activities from ``state``, summed by name, per step, largest first;
     the mean CG iterations of those steps; and the steps' wall time a step (ms), which holds the
     activities (on the CPU, each timed alone) and the host's work between them."""
-    sim = Simulation(scene, device, model, graph=False)
+    sim = FSIModel(scene, device, model, graph=False)
     sim.load_state_dict(state)
     # one step untimed: on the CPU the first touches of the new simulation's pages are a cost of
     # its first step alone (~35 ms of memsets in the coarse scene's, against 0.7 ms after)
@@ -124,11 +124,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     wp.init()
     scene = load_scene(args.config)
-    model, _ = load_structure(scene)
+    model, _ = scene_structure(scene)
     out = {"scene": scene.name, "device": wp.get_device(args.device).name, "steps": args.steps,
            "outlet_every_steps": scene.outlet.update_every_steps if scene.outlet is not None else 1}
 
-    sim = Simulation(scene, args.device, model)
+    sim = FSIModel(scene, args.device, model)
     poisson = sim.fluid.poisson
     # room in the solve log for the replays below (before any graph is captured: they write to it)
     poisson.set_log_capacity(max(args.steps, sim.outlet_every_steps))
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     out["step_cg_iterations_mean"] = iterations_since(before)
     if sim.graph:
         before = len(poisson.iterations)
-        out["graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_step), args.steps, args.device)
+        out["graph_ms"] = wall_ms(lambda: wp.capture_launch(sim.graphs.step_graph), args.steps, args.device)
         out["graph_cg_iterations_mean"] = iterations_since(before)
         block = sim.outlet_every_steps
         if block > 1:
@@ -161,7 +161,7 @@ def main(argv=None) -> int:
             out["block_step_ms"] = wall_ms(lambda: sim.advance(block), blocks, args.device) / block
             out["block_step_cg_iterations_mean"] = iterations_since(before)
             before = len(poisson.iterations)
-            out["block_graph_ms"] = wall_ms(lambda: wp.capture_launch(sim._captured_block), blocks,
+            out["block_graph_ms"] = wall_ms(lambda: wp.capture_launch(sim.graphs.block_graph), blocks,
                                             args.device) / block
             out["block_graph_cg_iterations_mean"] = iterations_since(before)
     rows, iterations, launched_ms = kernel_table(scene, model, args.device, max(1, args.steps // 10),

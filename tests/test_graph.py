@@ -1,4 +1,4 @@
-"""A step captured once and replayed (``Simulation(graph=True)``; a CUDA graph on the GPU, Warp's
+"""A step captured once and replayed (``FSIModel(graph=True)``; a CUDA graph on the GPU, Warp's
 CPU graph here) against the same step launched kernel by kernel, and the pressure solve's loop on
 the device (``wp.capture_while``) with its outcomes read afterwards: converged, b = 0, the cap, a
 non-finite residual."""
@@ -20,16 +20,16 @@ from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.output.checkpoint import checkpoint_path, read_checkpoint
 from zfwarp.grid import Grid
 from zfwarp.scene import load_scene
-from zfwarp.simulate import load_structure
-from zfwarp.simulation import Simulation
+from zfwarp.timestepping import scene_structure
+from zfwarp.timestepping import FSIModel
 
 
 def _pair(tmp_path, text, device="cpu"):
     path = tmp_path / "scene.toml"
     path.write_text(text)
     scene = load_scene(path)
-    model, _ = load_structure(scene)
-    return [Simulation(scene, device, model, graph=graph) for graph in (True, False)], scene, model
+    model, _ = scene_structure(scene)
+    return [FSIModel(scene, device, model, graph=graph) for graph in (True, False)], scene, model
 
 
 def _state(sim):
@@ -56,11 +56,11 @@ def test_a_block_of_steps_as_one_graph_replays_the_steps_one_by_one(tmp_path):
     the same steps captured one by one, and of the launched steps."""
     text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4')
     (blocks, launched), scene, model = _pair(tmp_path, text)
-    single = Simulation(scene, "cpu", model, graph=True)
+    single = FSIModel(scene, "cpu", model, graph=True)
     a = []
     for chunk in (5, 3, 9, 4, 2, 6, 8, 1, 4):
         a += blocks.advance(chunk)
-    assert blocks._captured_block is not None
+    assert blocks.graphs.block_graph is not None
     assert len(a) == blocks.step_count < 42
     b = [single.step() for _ in range(len(a))]
     c = [launched.step() for _ in range(len(a))]
@@ -124,7 +124,7 @@ def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resum
     assert [r.cg_iterations for r in a[3::4]] == [r.cg_iterations for r in b[3::4]]
     saved = captured.state_dict()  # two steps into the fifth block: the solves not yet read are kept
     assert captured.fluid.poisson.iterations == launched.fluid.poisson.iterations
-    resumed = Simulation(scene, "cpu", model, graph=True)
+    resumed = FSIModel(scene, "cpu", model, graph=True)
     resumed.load_state_dict(saved)
     c = [captured.step() for _ in range(9)]
     d = [resumed.step() for _ in range(9)]
@@ -151,10 +151,10 @@ def test_a_graph_is_refused_with_the_reason_where_the_step_must_synchronise(tmp_
     path = tmp_path / "closed.toml"
     path.write_text(text)
     scene = load_scene(path)
-    model, _ = load_structure(scene)
-    assert not Simulation(scene, "cpu", model).graph  # auto: launched
+    model, _ = scene_structure(scene)
+    assert not FSIModel(scene, "cpu", model).graph  # auto: launched
     with pytest.raises(ConfigError, match="closed box"):
-        Simulation(scene, "cpu", model, graph=True)
+        FSIModel(scene, "cpu", model, graph=True)
 
 
 def _captured_solve(solver):

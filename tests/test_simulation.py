@@ -10,7 +10,7 @@ import pytest
 import warp as wp
 
 from zfwarp.scene import load_scene
-from zfwarp.simulation import Simulation
+from zfwarp.timestepping import FSIModel
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -58,7 +58,7 @@ cycle_s = 0.004
 def _simulation(tmp_path, text):
     path = tmp_path / "scene.toml"
     path.write_text(text)
-    return Simulation(load_scene(path), "cpu")
+    return FSIModel(load_scene(path), "cpu")
 
 
 def test_fluxes_are_the_masked_sums_of_w_over_their_planes(tmp_path):
@@ -139,7 +139,7 @@ def test_damping_that_follows_the_tube_leaves_the_inlet_extender_open():
     from zfwarp.fluid.boundary import FluidBoundary
     from zfwarp.fluid.config import BoundaryConfig, DampingConfig
     from zfwarp.grid import Grid
-    from zfwarp.simulation import tube_profile
+    from zfwarp.timestepping.model import tube_profile
 
     scene = load_scene(ROOT / "configs" / "zebrafish.toml")
     grid = Grid((40, 40, 64), 2.0e-3, (-0.04, -0.04, -0.03))
@@ -226,7 +226,7 @@ def test_leaflet_tissue_volume_is_the_area_of_layer_ones_grid_times_the_thicknes
     not count): area 3 x 4 cells of 6 um^2 = 72 um^2."""
     from types import SimpleNamespace
 
-    from zfwarp.simulation import leaflet_tissue_volume_cm3
+    from zfwarp.valve.model import leaflet_tissue_volume_cm3
     from zfwarp.valve.model import KIND_LEAFLET, KIND_TUBE
 
     j, k = np.meshgrid(np.arange(4), np.arange(5), indexing="ij")

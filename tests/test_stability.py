@@ -124,18 +124,20 @@ check_every = 5
 max_speed_cm_s = {bound}
 [output]
 sample_every_steps = 5
+fields_every_s = {fields_every_s}
 pictures = false
 [ib]
 spreading = "{spreading}"
 """
 
 
-def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atomic", rtol=None):
+def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atomic", rtol=None,
+                     fields_every_s=1.0):
     """A stretched ring of 60 linked points that pulls the fluid (the CG's rtol by default 1e-10 in
     float64, 1e-5 in float32)."""
     from zfwarp.ib import LAW_LINEAR, LagrangianBody
     from zfwarp.scene import load_scene
-    from zfwarp.simulation import Simulation
+    from zfwarp.timestepping import FSIModel
 
     n = 60
     theta = 2 * np.pi * np.arange(n) / n
@@ -147,8 +149,9 @@ def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atom
     path = tmp_path / f"ring_{precision}_{bound:g}_{spreading}.toml"
     if rtol is None:
         rtol = 1e-10 if precision == "float64" else 1e-5
-    path.write_text(RING_SCENE.format(precision=precision, bound=repr(bound), rtol=rtol, spreading=spreading))
-    return Simulation(load_scene(path), "cpu", model=body)
+    path.write_text(RING_SCENE.format(precision=precision, bound=repr(bound), rtol=rtol, spreading=spreading,
+                                      fields_every_s=fields_every_s))
+    return FSIModel(load_scene(path), "cpu", structure=body)
 
 
 @pytest.mark.parametrize("precision", ["float32", "float64"])
@@ -175,8 +178,9 @@ def test_a_failed_run_writes_the_state_of_its_last_passed_check(tmp_path, spoil)
     its check; earlier, the CG would stop the run first), or a speed bound the flow passes at step 15,
     stops it at that check; the file holds the state of the check before, equal to a host copy the
     test took at that step, and the time series' speeds are the checks'."""
-    from zfwarp.output.recorder import Checkpointer, Recorder
-    from zfwarp.simulate import _series_attrs, _time_loop
+    from zfwarp.output.summary import series_attrs
+    from zfwarp.output.writers import scene_writers
+    from zfwarp.timestepping import Simulation
 
     bound = 500.0
     if spoil == "speed":  # a bound between the speeds at the checks of steps 10 and 15 (the ring speeds up)
@@ -207,10 +211,9 @@ def test_a_failed_run_writes_the_state_of_its_last_passed_check(tmp_path, spoil)
     sim.step = step_and_copy
     out = tmp_path / "run"
     out.mkdir()
-    recorder = Recorder(sim, out, 40, _series_attrs(sim.scene, sim))
-    checkpointer = Checkpointer(sim, recorder, out, None)
+    writers, checkpointer = scene_writers(sim, out, 40, series_attrs(sim))
     with pytest.raises(InstabilityError) as err:
-        _time_loop(sim, recorder, checkpointer, 40, False)
+        Simulation(sim, stop_step=40, writers=writers, checkpointer=checkpointer, out=out).run()
     failed, last = (15, 10) if spoil == "speed" else (20, 15)
     assert f"unstable at step {failed}," in str(err.value)
     assert ("largest speed" if spoil == "speed" else "no longer finite") in str(err.value)
@@ -224,3 +227,33 @@ def test_a_failed_run_writes_the_state_of_its_last_passed_check(tmp_path, spoil)
     with h5py.File(out / "timeseries.h5") as f:  # the rows' speeds are the checks' (the device's)
         rows = f["max_speed_cm_s"][:]
     np.testing.assert_array_equal(rows, [speeds[n] for n in range(5, last + 1, 5)])
+
+
+def test_the_state_is_checked_before_a_snapshot_reads_it(tmp_path):
+    """A field snapshot every 2 steps (between the monitor's checks every 5): a NaN put into the
+    velocity after step 16 stops the run at 16, before fields.h5 holds it; every snapshot written
+    is finite."""
+    from zfwarp.output.summary import series_attrs
+    from zfwarp.output.writers import scene_writers
+    from zfwarp.timestepping import Simulation
+
+    sim = _ring_simulation(tmp_path, fields_every_s=4.0e-6)
+    step = sim.step
+
+    def step_and_spoil():
+        record = step()
+        if sim.step_count == 16:
+            sim.fluid.state.velocity[2].numpy()[3, 4, 2] = np.nan  # a view on the CPU
+        return record
+
+    sim.step = step_and_spoil
+    out = tmp_path / "run"
+    out.mkdir()
+    writers, checkpointer = scene_writers(sim, out, 40, series_attrs(sim))
+    with pytest.raises(InstabilityError, match="unstable at step 16,"):
+        Simulation(sim, stop_step=40, writers=writers, checkpointer=checkpointer, out=out).run()
+    with h5py.File(out / "fields.h5") as f:
+        assert f["t_s"][:] == pytest.approx(2.0e-6 * np.arange(2, 15, 2), rel=1e-9)
+        assert np.isfinite(f["w_cm_s"][:]).all()
+    with h5py.File(out / "last_good_state.h5") as f:
+        assert int(f.attrs["step"]) == 15  # the monitor's check at 15 passed

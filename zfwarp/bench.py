@@ -35,6 +35,7 @@ from . import __version__
 from .cli import run
 from .errors import ConfigError
 from .output import prepare_output_file, write_json
+from .timestepping import FSIModel, scene_structure
 
 PAPER_CELLS = (104, 104, 256)
 CPU_CELLS = (32, 32, 64)
@@ -235,12 +236,10 @@ def _bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) ->
     exactly: the step also moves the points and, on the GPU, waits for the host between launches. The
     step is timed twice where it can be captured: as one graph (``fsi_step``) and launched kernel by
     kernel (``fsi_step_launched``, the arrays the phases are timed on)."""
-    from .simulate import load_structure
-    from .simulation import Simulation
 
-    model, _ = load_structure(scene)
+    model, _ = scene_structure(scene)
     for graph in (True, False):
-        sim = Simulation(scene, device, model, graph=None if graph else False)
+        sim = FSIModel(scene, device, model, graph=None if graph else False)
         if graph and not sim.graph:
             continue
         for _ in range(20):

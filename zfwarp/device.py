@@ -98,3 +98,8 @@ class HostValues:
         self._stream.record_event(self._events[slot])
         self._recorded[slot] = True
         self._slot = (slot + 1) % len(self._events)
+
+
+def host_float64(arrays: dict[str, wp.array]) -> dict[str, np.ndarray]:
+    """Float64 host copies of named device arrays."""
+    return {name: a.numpy().astype(np.float64) for name, a in arrays.items()}

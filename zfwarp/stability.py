@@ -18,6 +18,7 @@ import numpy as np
 import warp as wp
 
 from .config import option
+from .device import host_float64
 from .errors import InstabilityError
 
 
@@ -121,8 +122,6 @@ class LastGoodState:
         self.step, self.time_s = step, time_s
 
     def host_arrays(self) -> dict[str, np.ndarray]:
-        from .simulation import host_float64
-
         return host_float64(self._copies)
 
     def write(self, path, scene_hash: str) -> None:

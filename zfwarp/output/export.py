@@ -46,3 +46,23 @@ def export_vtk(run_dir: str | Path) -> int:
             if structure is not None:
                 structure.add(float(t), structure_polydata(model, f["points_cm"][s].astype(float)))
     return len(times)
+
+
+def run_pictures(out: Path) -> list[str]:
+    """The VTK series and the PNGs of a finished run, where pyvista and matplotlib are installed;
+    the lines that say what was written."""
+    import importlib.util
+
+    missing = [m for m in ("pyvista", "matplotlib") if importlib.util.find_spec(m) is None]
+    if missing:
+        return [f"no VTK series or pictures here ({', '.join(missing)} not installed): run python -m zfwarp.pictures "
+                f"{out} where they are"]
+    from .pictures import make_pictures
+
+    frames = export_vtk(out)
+    report = make_pictures(out)
+    lines = [f"wrote {frames} VTK snapshots to {out}/vtk/ and {len(report['written'])} pictures to {out}/pictures/"]
+    lines += [f"skipped {name}.png: {reason}" for name, reason in report["skipped"].items()]
+    if report["metrics_error"]:
+        lines.append(report["metrics_error"])
+    return lines

@@ -37,6 +37,11 @@ class StopRequest:
         return self.signal is not None
 
     @property
+    def name(self) -> str:
+        """The first signal's name (SIGINT, SIGTERM)."""
+        return signal.Signals(self.signal).name
+
+    @property
     def exit_code(self) -> int:
         return 128 + self.signal
 

@@ -61,6 +61,18 @@ class StructureModel:
         return np.where(self.link_law == LAW_LINEAR, self.link_kappa_dyn * strain, expo)
 
 
+def leaflet_tissue_volume_cm3(model: StructureModel, thickness_cm: float) -> float:
+    """Leaflet area (the quads of layer 0's (j, k) grid at the open configuration) x thickness."""
+    on_grid = (model.point_kind == KIND_LEAFLET) & (model.point_layer == 0) & (model.point_jk[:, 0] >= 0)
+    index = {tuple(jk): i for i, jk in zip(np.flatnonzero(on_grid), model.point_jk[on_grid])}
+    x, area = model.points_cm, 0.0
+    for (j, k), i00 in index.items():
+        i10, i01, i11 = index.get((j + 1, k)), index.get((j, k + 1)), index.get((j + 1, k + 1))
+        if None not in (i10, i01, i11):
+            area += 0.5 * np.linalg.norm(np.cross(x[i11] - x[i00], x[i01] - x[i10]))
+    return area * thickness_cm
+
+
 def _array_fields():
     return [f.name for f in dataclasses.fields(StructureModel) if f.name != "metadata"]
 

@@ -3,35 +3,39 @@ models at the inlet and outlet lumens, advanced together; plus the fluxes a run 
 
 One step t_n -> t_n + dt:
 1. P_V = the inlet pressure at t_n + dt (a waveform, or the scene's constant);
-   P_Ao = the outlet's pressure at t_n (the RCR from the flux of the step before, with its
+   P_Ao = the outlet's pressure at t_n (the RCR from the flux of the block before, with its
    start-up ramp; or the constant). The fluid step imposes both as lumen pressures.
 2. The coupled IB step (or the fluid step alone).
 3. The fluxes through the inlet lumen, the annulus ring (z = 0) and the outlet lumen, summed on
-   the device in float64; the RCR advances by backward Euler with the outlet flux (fsi.md 5).
+   the device in float64 over a block of ``[outlet] update_every_steps`` steps; at the block's
+   end the host reads them and the RCR advances by backward Euler with the outlet flux.
 
-Steps 2 and 3 are device work only (``enqueue_step``), so that on the GPU a step can be one CUDA
-graph: the host's part of a step is then the two pressures, one graph launch and, once a block of
-``[outlet] update_every_steps`` steps, the read-back of the fluxes and of the pressure solves'
-outcome. ``advance`` goes further: a whole block of steps is one graph (the block's inlet pressures
-written to the device at once, the outlet's held over the block as the RCR is), so the host's part
-is one write and one launch a block.
+Steps 2 and 3 are device work only (``_enqueue_step``), so a step, or a whole outlet block, can be
+one captured graph (``graphs.StepGraphs``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from .device import HostValues
-from .errors import ConfigError
-from .fluid.boundary import lumen_mask
-from .fluid.solver import FluidSolver
-from .kernels import arrays, mac
-from .units import mmhg_to_dyn_cm2
+from ..device import host_float64
+from ..errors import ConfigError
+from ..fluid.boundary import lumen_mask
+from ..fluid.config import LumenConfig
+from ..fluid.solver import FluidSolver
+from ..ib import IBCoupling, IBIntegrator, IBStructure, LagrangianBody, load_body
+from ..kernels import mac
+from ..units import mmhg_to_dyn_cm2
+from ..valve.build import build_valve
+from ..valve.model import StructureModel, load_h5
+from ..valve.tube import tube_radius
+from .graphs import StepGraphs
 
 FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
 FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane: 40 us for the fine scene's three, H100)
@@ -76,41 +80,39 @@ class StepRecord:
     q_outlet_ml_s: float
 
 
-def host_float64(arrays: dict[str, wp.array]) -> dict[str, np.ndarray]:
-    """Float64 host copies of named device arrays."""
-    return {name: a.numpy().astype(np.float64) for name, a in arrays.items()}
-
-
 def tube_profile(scene):
     """z (cm) -> the test chamber's inner radius (cm), from [tube] and [valve]; None without them."""
     if scene.tube is None or scene.valve is None:
         return None
-    from .valve.tube import tube_radius
-
     return lambda z: tube_radius(scene.tube, scene.valve, np.asarray(z, dtype=float))
 
 
-def leaflet_tissue_volume_cm3(model, thickness_cm: float) -> float:
-    """Leaflet area (the quads of layer 0's (j, k) grid at the open configuration) x thickness."""
-    from .valve.model import KIND_LEAFLET
+def scene_structure(scene, built=None):
+    """The scene's structure: (model, where it came from); (None, None) without an [ib] block.
 
-    on_grid = (model.point_kind == KIND_LEAFLET) & (model.point_layer == 0) & (model.point_jk[:, 0] >= 0)
-    index = {tuple(jk): i for i, jk in zip(np.flatnonzero(on_grid), model.point_jk[on_grid])}
-    x, area = model.points_cm, 0.0
-    for (j, k), i00 in index.items():
-        i10, i01, i11 = index.get((j + 1, k)), index.get((j, k + 1)), index.get((j + 1, k + 1))
-        if None not in (i10, i01, i11):
-            area += 0.5 * np.linalg.norm(np.cross(x[i11] - x[i00], x[i01] - x[i10]))
-    return area * thickness_cm
+    From [ib] model_file when given, else read from ``built`` (the model.h5 of a run being resumed:
+    the very structure its first part used), else built from [valve] and [tube] by design-based
+    elasticity (``zfwarp.valve.build``, in memory)."""
+    if scene.ib is None:
+        return None, None
+    if scene.ib.model_file:
+        load_body(scene.ib.model_file)  # one-line messages for a missing or malformed file
+        return load_h5(scene.ib.model_file), scene.ib.model_file
+    if built is not None and built.is_file():
+        return load_h5(built), f"{built}, built by the run resumed"
+    scene.require("valve", command="a run with an [ib] block without model_file")
+    started = time.perf_counter()
+    model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
+    return model, f"built from [valve] and [tube] in {time.perf_counter() - started:.1f} s"
 
 
-class Simulation:
+class FSIModel:
     """Owns the solvers and the boundary models of one scene; ``step()`` advances everything."""
 
-    def __init__(self, scene, device: str, model=None, graph: bool | None = None):
-        """``model``: the structure (a zfwarp.valve StructureModel or an ib.LagrangianBody) when the
-        scene has an [ib] block; the caller loads or builds it. ``graph``: from the second step on,
-        every step is one captured graph (a CUDA graph on the GPU), replayed (see ``step``); None:
+    def __init__(self, scene, device: str, structure=None, graph: bool | None = None):
+        """``structure``: a zfwarp.valve StructureModel or an ib.LagrangianBody, for a scene with an
+        [ib] block (``scene_structure`` loads or builds the scene's). ``graph``: from the second step
+        on, every step (and every outlet block, in ``advance``) is one captured graph, replayed; None:
         wherever the scene and the device allow it (``graph_obstacle``)."""
         self.scene = scene
         self.device = device
@@ -128,36 +130,28 @@ class Simulation:
         else:
             self.outlet = ConstantOutlet(mmhg_to_dyn_cm2(scene.boundary.outlet.pressure_mmhg))
 
-        self.model = model
+        self.structure_model = structure
         self.integrator = None
+        self.stepper = self.fluid  # what advances the state: the fluid alone, or the coupled IB step
         if scene.ib is not None:
-            from .ib import IBCoupling, IBIntegrator, IBStructure, LagrangianBody
-
-            if model is None:
+            if structure is None:
                 raise ConfigError(f"{scene.source} [ib]: no structure model given")
-            body = model if isinstance(model, LagrangianBody) else LagrangianBody.from_model(model)
+            body = structure if isinstance(structure, LagrangianBody) else LagrangianBody.from_model(structure)
             self.structure = IBStructure(body, scene.precision, device)
             coupling = IBCoupling(grid, scene.ib.delta, device, scene.ib.spreading)
-            self.integrator = IBIntegrator(self.fluid, self.structure, coupling, scene.ib.scheme)
-        self.stepper = self.integrator or self.fluid
+            self.integrator = self.stepper = IBIntegrator(self.fluid, self.structure, coupling, scene.ib.scheme)
 
         self.annulus_radius_cm = (scene.valve.radius_cm if scene.valve is not None else
                                   scene.boundary.outlet.radius_cm if scene.boundary.outlet.shape == "disc" else None)
         self.valve_plane = int(np.clip(round(-grid.origin_cm[2] / grid.h_cm), 0, grid.shape[2]))
-        # the fluxes are summed on the device over a block of steps and read once a block: the RCR
-        # advances once a block (one host read a block instead of one a step)
         self.outlet_every_steps = scene.outlet.update_every_steps if scene.outlet is not None else 1
         self.fluid.poisson.set_log_capacity(self.outlet_every_steps)
         obstacle = self.graph_obstacle()
         if graph and obstacle:
             raise ConfigError(f"{scene.source}: a captured step (--graph on) needs {obstacle}")
         self.graph = not obstacle if graph is None else graph
-        self._captured_step = None
-        self._captured_block = None
+        self.graphs = StepGraphs(self._enqueue_step, self.fluid.lumen_pressure, self.outlet_every_steps, device)
         self.block_graph_steps = 0  # steps run as blocks of one graph (``advance``), since this object was made
-        # the lumen pressures of every step of a block, copied row by row inside the block's graph
-        self._block_pressures = wp.zeros((self.outlet_every_steps, 2), dtype=self.fluid.real, device=device)
-        self._block_pressure_values = HostValues(self._block_pressures.flatten())
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
@@ -172,6 +166,11 @@ class Simulation:
                                                                blocks * block, self._fluxes])
         self.last = StepRecord(0, self.inlet.pressure_dyn_cm2(0.0), self.outlet.outlet_pressure_dyn_cm2(),
                                0.0, 0.0, 0.0)
+
+    @property
+    def is_valve(self) -> bool:
+        """A valve model (leaflets and tube), whose runs report the paper's metrics."""
+        return isinstance(self.structure_model, StructureModel)
 
     # -- times ------------------------------------------------------------------------------------
     @property
@@ -214,13 +213,8 @@ class Simulation:
         p_v = self.inlet.pressure_dyn_cm2(self.time_s + dt)
         p_ao = self.outlet.outlet_pressure_dyn_cm2()
         self.fluid.set_lumen_pressures(p_v, p_ao)
-        if self._captured_step is not None:
-            wp.capture_launch(self._captured_step)
-        elif self.graph and self.step_count >= 1:
-            with wp.ScopedCapture(device=self.device) as capture:
-                self._enqueue_step(dt)
-            self._captured_step = capture.graph
-            wp.capture_launch(self._captured_step)
+        if self.graph and self.step_count >= 1:
+            self.graphs.step(dt)
         else:
             self._enqueue_step(dt)
         return self._account(p_v, p_ao)
@@ -238,15 +232,7 @@ class Simulation:
         for _ in range(k):
             t += dt  # as the step count's time accumulates, so each P_V is the one ``step`` computes
             p_v.append(self.inlet.pressure_dyn_cm2(t))
-        self._block_pressure_values.write(np.array([(p, p_ao) for p in p_v]).ravel())
-        if self._captured_block is None:
-            with wp.ScopedCapture(device=self.device) as capture:
-                for row in range(k):
-                    wp.launch(arrays.copy_row, dim=2, inputs=[self._block_pressures, row, self.fluid.lumen_pressure],
-                              device=self.device)
-                    self._enqueue_step(dt)
-            self._captured_block = capture.graph
-        wp.capture_launch(self._captured_block)
+        self.graphs.block(dt, [(p, p_ao) for p in p_v])
         self.block_graph_steps += k
         return [self._account(p, p_ao) for p in p_v]
 
@@ -293,8 +279,6 @@ class Simulation:
         grid = self.fluid.grid
         if self.annulus_radius_cm is None:
             return np.ones(grid.shape[:2], dtype=bool)
-        from .fluid.config import LumenConfig
-
         return lumen_mask(grid, LumenConfig(shape="disc", radius_cm=self.annulus_radius_cm))
 
     # -- diagnostics --------------------------------------------------------------------------------
@@ -343,7 +327,7 @@ class Simulation:
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore ``state_dict()`` into this simulation's arrays (on the device, in place); a state of
+        """Restore ``state_dict()`` into this model's arrays (on the device, in place); a state of
         another shape or precision, or with a key missing, is a ValueError naming it."""
         self.fluid.poisson.discard_unread()  # solves of the state being replaced
         missing = sorted(set(self.state_dict()) - set(state))
@@ -365,4 +349,4 @@ class Simulation:
         self.last = StepRecord(**{f.name: state[f"last_{f.name}"] for f in dataclasses.fields(StepRecord)})
         if self.integrator is not None:
             self.integrator.time_s = float(state["ib_time_s"])
-        self._captured_step = self._captured_block = None  # captured for the step count they had
+        self.graphs.reset()  # captured for the step count they had

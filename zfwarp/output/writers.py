@@ -1,0 +1,171 @@
+"""What a run writes while it goes, each on its schedule: time-series rows (timeseries.h5), leaflet
+positions (structure.h5), field snapshots (fields.h5) and checkpoints of the whole state. Each is a
+writer of ``timestepping.Simulation``: it reads the model through its host-side accessors and never
+changes it. ``scene_writers`` makes the ones a scene's [output] block asks for."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..timestepping.schedules import IterationInterval
+from ..units import dyn_cm2_to_mmhg
+from ..valve.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
+from .checkpoint import write_checkpoint
+from .snapshots import SnapshotRecorder
+from .timeseries import TimeseriesWriter
+
+# the time series; its first column is the key a resume cuts the rows after the checkpoint on
+COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
+           "max_speed_cm_s", "leaflet_kinetic_energy_erg")
+EVENTS = ("sample", "structure", "fields", "checkpoint")  # the writers' cadences, as a checkpoint keeps them
+
+
+def scene_cadences(model, steps: int) -> dict[str, int]:
+    """Steps between two events of each writer, from the scene's [output] (0 there: ~2000 rows,
+    64 leaflet snapshots, 16 field snapshots and 16 checkpoints a cycle; without a cycle, fractions
+    of the run's ``steps``)."""
+    out, dt, cycle = model.scene.output, model.dt_s, model.cycle_s
+
+    def every(interval_s: float, default_s: float | None, fallback: int) -> int:
+        seconds = interval_s or default_s
+        return fallback if not seconds else max(1, int(round(seconds / dt)))
+
+    return {"sample": out.sample_every_steps or every(0.0, cycle and cycle / 2000, max(1, steps // 200)),
+            "structure": every(out.structure_every_s, cycle and cycle / 64, max(1, steps // 16)),
+            "fields": every(out.fields_every_s, cycle and cycle / 16, max(1, steps // 16)),
+            "checkpoint": out.checkpoint_every_steps or every(0.0, cycle and cycle / 16, 10000)}
+
+
+class TimeSeriesRecorder:
+    """A row of COLUMNS every ``schedule``: the step's pressures, fluxes and CG iterations, the speed
+    at the stability check and the leaflets' kinetic energy."""
+
+    def __init__(self, model, path: Path, schedule, attrs: dict, resume_step: int | None = None):
+        self.schedule = schedule
+        self.series = (TimeseriesWriter(path, list(COLUMNS), attrs) if resume_step is None
+                       else TimeseriesWriter.resume(path, resume_step))
+        self.leaflets, self.point_mass_g = None, 0.0
+        if model.integrator is not None and model.is_valve:
+            structure, scene = model.structure_model, model.scene
+            self.leaflets = np.flatnonzero(structure.point_kind == KIND_LEAFLET)
+            thickness_cm = scene.valve.thickness_um * 1e-4 if scene.valve is not None else 0.0
+            volume = leaflet_tissue_volume_cm3(structure, thickness_cm) if thickness_cm > 0 else 0.0
+            self.point_mass_g = scene.fluid.density_g_cm3 * volume / max(1, len(self.leaflets))
+
+    def __call__(self, sim) -> None:
+        record, model = sim.record, sim.model
+        kinetic = 0.0
+        if self.leaflets is not None:
+            u = model.point_velocities_numpy()[self.leaflets]
+            kinetic = 0.5 * self.point_mass_g * float(np.sum(u * u))
+        row = (model.step_count, model.time_s, dyn_cm2_to_mmhg(record.p_v_dyn_cm2),
+               dyn_cm2_to_mmhg(record.p_ao_dyn_cm2), record.q_inlet_ml_s, record.q_valve_ml_s, record.q_outlet_ml_s,
+               record.cg_iterations, sim.max_speed_cm_s, kinetic)
+        self.series.append(dict(zip(COLUMNS, row)))
+
+    def state(self) -> dict[str, int]:
+        return {"every_sample": self.schedule.steps}
+
+    def flush(self) -> None:
+        """Every row so far to the file: a checkpoint written after this never points past it."""
+        self.series.flush()
+
+    def close(self, stopped: str | None = None) -> None:
+        """``stopped`` (e.g. "unstable", "SIGTERM") says how the run ended."""
+        if stopped:
+            self.series.set_attrs({"stopped": stopped})
+        self.series.close()
+
+
+class StructureRecorder:
+    """The leaflet points' positions every ``schedule`` (structure.h5), for a valve."""
+
+    def __init__(self, model, path: Path, schedule, attrs: dict, resume_after_s: float | None = None):
+        self.schedule = schedule
+        self.leaflets = np.flatnonzero(model.structure_model.point_kind == KIND_LEAFLET)
+        self.snapshots = SnapshotRecorder(path, {"positions_cm": (len(self.leaflets), 3)}, "f8",
+                                          {"point_index": self.leaflets}, attrs, resume_after=resume_after_s)
+
+    def __call__(self, sim) -> None:
+        self.snapshots.add(sim.model.time_s, positions_cm=sim.model.positions_numpy()[self.leaflets])
+
+    def state(self) -> dict[str, int]:
+        return {"every_structure": self.schedule.steps}
+
+    def close(self, stopped: str | None = None) -> None:
+        self.snapshots.close()
+
+
+class FieldRecorder:
+    """The fluid's velocity and pressure and all points every ``schedule`` from ``from_s`` on
+    (fields.h5, float32)."""
+
+    def __init__(self, model, path: Path, schedule, attrs: dict, from_s: float = 0.0,
+                 resume_after_s: float | None = None):
+        self.schedule = schedule
+        self.from_step = int(round(from_s / model.dt_s))
+        grid = model.fluid.grid
+        shapes = {"u_cm_s": grid.face_shape(0), "v_cm_s": grid.face_shape(1), "w_cm_s": grid.face_shape(2),
+                  "p_dyn_cm2": grid.shape}
+        if model.integrator is not None:
+            shapes["points_cm"] = (model.structure.n_points, 3)
+        self.snapshots = SnapshotRecorder(path, shapes, "f4", None,
+                                          {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm,
+                                           "cells": grid.shape}, resume_after=resume_after_s)
+
+    def __call__(self, sim) -> None:
+        if sim.model.step_count >= self.from_step:
+            self.snapshots.add(sim.model.time_s, **sim.model.state_arrays())
+
+    def state(self) -> dict[str, int]:
+        return {"every_fields": self.schedule.steps}
+
+    def close(self, stopped: str | None = None) -> None:
+        self.snapshots.close()
+
+
+class Checkpointer:
+    """Writes checkpoint_<step>.h5: the model's state, the writers' cadences, the wall time and the
+    steps resumed from so far (a resumed run adds its own time to the earlier parts')."""
+
+    def __init__(self, out: Path, schedule, resumed=None):
+        self.out, self.schedule = out, schedule
+        self.wall_before_s = resumed.scalars["wall_time_s"] if resumed else 0.0
+        self.resumed_from = [*resumed.arrays["resumed_from"].tolist(), resumed.step] if resumed else []
+        self.started = time.perf_counter()
+
+    def wall_time_s(self) -> float:
+        """Seconds in the time loop over all parts of the run (steps lost to a kill, done twice, count
+        once: the time after the last checkpoint of a killed part is not known)."""
+        return self.wall_before_s + time.perf_counter() - self.started
+
+    def __call__(self, sim) -> Path:
+        model = sim.model
+        state = {**model.state_dict(), **sim.writer_state(), "every_checkpoint": self.schedule.steps,
+                 "wall_time_s": self.wall_time_s(), "resumed_from": np.asarray(self.resumed_from, dtype=np.int64)}
+        arrays = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
+        scalars = {k: v for k, v in state.items() if k not in arrays}
+        return write_checkpoint(self.out, model.step_count, arrays, scalars, scene_hash=model.scene.hash,
+                                keep=model.scene.output.checkpoint_keep)
+
+
+def scene_writers(model, out: Path, steps: int, attrs: dict, resumed=None):
+    """The writers and the checkpointer of a run into ``out`` as the scene's [output] asks; with
+    ``resumed`` (the checkpoint a run continues from) the files are reopened without what came after
+    it, and the interrupted run's cadences are kept (the defaults depend on --steps, which a resume
+    may change)."""
+    every = (scene_cadences(model, steps) if resumed is None else
+             {k: int(resumed.scalars.get(f"every_{k}", 1)) for k in EVENTS})
+    after_s = None if resumed is None else resumed.scalars["time_s"]
+    tags = {"scene": model.scene.name, "scene_hash": model.scene.hash}
+    writers = [TimeSeriesRecorder(model, out / "timeseries.h5", IterationInterval(every["sample"]), attrs,
+                                  None if resumed is None else resumed.step)]
+    if model.integrator is not None and model.is_valve:
+        writers.append(StructureRecorder(model, out / "structure.h5", IterationInterval(every["structure"]), tags,
+                                         after_s))
+    writers.append(FieldRecorder(model, out / "fields.h5", IterationInterval(every["fields"]), tags,
+                                 model.scene.output.fields_from_s, after_s))
+    return writers, Checkpointer(out, IterationInterval(every["checkpoint"]), resumed)
