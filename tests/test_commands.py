@@ -140,6 +140,24 @@ def test_the_duct_example_runs_and_approaches_the_exact_flux():
     assert abs(ratio - 1.015) < 0.002  # +1.5% at 16 cells across (second order; docs/fluid.md)
 
 
+def test_the_valve_example_runs_the_default_scene_through_the_api(tmp_path):
+    """examples/valve_small.py for 12 ms (1,500 steps): its callback prints at 10 ms, and the run's
+    time series reaches the stop time with the valve's flow forward in early systole."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "examples" / "valve_small.py"
+    result = subprocess.run([sys.executable, str(script), str(tmp_path / "run"), "0.012"], capture_output=True,
+                            text=True, timeout=300, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    printed = [line for line in result.stdout.splitlines() if line.startswith("t =")]
+    assert len(printed) == 1 and "10.0 ms" in printed[0]
+    with h5py.File(tmp_path / "run" / "timeseries.h5") as f:
+        assert f["t_s"][-1] == pytest.approx(0.012, abs=1e-5)
+        assert f["q_valve_ml_s"][-1] > 0 and f.attrs["cycle_s"] == pytest.approx(0.32)
+
+
 IB_SCENE = """
 name = "valve_box"
 precision = "float32"

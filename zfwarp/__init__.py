@@ -1,8 +1,43 @@
 """zfwarp: immersed-boundary FSI of the zebrafish aortic valve, with NVIDIA Warp kernels.
 
-Layers, each readable alone: model construction (numpy/scipy) in ``zfwarp.valve``; stateless Warp
-kernels in ``zfwarp.kernels``; solvers that own state and the time step in ``zfwarp.fluid``;
-command-line entry points as ``python -m zfwarp.<command>``.
+The public API, in the order a script uses it::
+
+    import zfwarp
+
+    scene = zfwarp.load_scene("configs/zebrafish_small.toml")
+    structure, _ = zfwarp.scene_structure(scene)           # the valve, built from [valve] and [tube]
+    model = zfwarp.FSIModel(scene, "cpu", structure)         # fluid + structure + inlet and outlet models
+    sim = zfwarp.Simulation(model, stop_time_s=0.01,
+                            callbacks=[zfwarp.Callback(print_flow, zfwarp.TimeInterval(1e-3))])
+    sim.run()
+
+Layers, each readable alone: scenes (``scene``, ``config``); model construction in ``valve``;
+stateless Warp kernels in ``kernels``; solvers that own state in ``fluid`` and ``ib``; the model
+and the run loop in ``timestepping``; files in ``output``; commands as ``python -m zfwarp.<command>``.
+The names below are imported on first use, so ``import zfwarp`` stays light (no Warp).
 """
 
 __version__ = "0.1.0"
+
+_API = {
+    "load_scene": "zfwarp.scene",
+    "Scene": "zfwarp.scene",
+    "FSIModel": "zfwarp.timestepping",
+    "Simulation": "zfwarp.timestepping",
+    "Callback": "zfwarp.timestepping",
+    "IterationInterval": "zfwarp.timestepping",
+    "TimeInterval": "zfwarp.timestepping",
+    "WallTimeInterval": "zfwarp.timestepping",
+    "scene_structure": "zfwarp.timestepping",
+    "scene_writers": "zfwarp.output.writers",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name):
+    if name not in _API:
+        raise AttributeError(f"module 'zfwarp' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_API[name]), name)

@@ -15,6 +15,7 @@ from ..units import dyn_cm2_to_mmhg
 from ..valve.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
 from .checkpoint import write_checkpoint
 from .snapshots import SnapshotRecorder
+from .summary import series_attrs
 from .timeseries import TimeseriesWriter
 
 # the time series; its first column is the key a resume cuts the rows after the checkpoint on
@@ -152,11 +153,13 @@ class Checkpointer:
                                 keep=model.scene.output.checkpoint_keep)
 
 
-def scene_writers(model, out: Path, steps: int, attrs: dict, resumed=None):
+def scene_writers(model, out: Path, steps: int, attrs: dict | None = None, resumed=None):
     """The writers and the checkpointer of a run into ``out`` as the scene's [output] asks; with
     ``resumed`` (the checkpoint a run continues from) the files are reopened without what came after
     it, and the interrupted run's cadences are kept (the defaults depend on --steps, which a resume
-    may change)."""
+    may change). ``attrs``: timeseries.h5's attributes (default ``summary.series_attrs``, which the
+    report reads)."""
+    attrs = series_attrs(model) if attrs is None else attrs
     every = (scene_cadences(model, steps) if resumed is None else
              {k: int(resumed.scalars.get(f"every_{k}", 1)) for k in EVENTS})
     after_s = None if resumed is None else resumed.scalars["time_s"]
