@@ -86,7 +86,7 @@ def test_build_valve_full_disk(tmp_path, capsys, monkeypatch):
     out = tmp_path / "out"
     args = ("--config", str(scene), "--out", str(out), "--no-pictures")
     monkeypatch.setattr(build_valve.shutil, "disk_usage", lambda path: SimpleNamespace(free=1000))
-    code, lines = run_in_process(capsys, build_valve.main, "zfwarp.build_valve", *args)
+    code, lines = run_in_process(capsys, build_valve.main, "zfwarp build-valve", *args)
     assert code == 4 and len(lines) == 1 and "MB needed, 0.0 MB free" in lines[0] and "disk is full" in lines[0]
     assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
     monkeypatch.undo()
@@ -95,8 +95,8 @@ def test_build_valve_full_disk(tmp_path, capsys, monkeypatch):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
     monkeypatch.setattr("zfwarp.valve.model.save_h5", full)
-    code, lines = run_in_process(capsys, build_valve.main, "zfwarp.build_valve", *args)
-    assert code == 4 and lines == [f"zfwarp.build_valve: error: {out / 'model.h5'}: cannot write (No space left "
+    code, lines = run_in_process(capsys, build_valve.main, "zfwarp build-valve", *args)
+    assert code == 4 and lines == [f"zfwarp build-valve: error: {out / 'model.h5'}: cannot write (No space left "
                                    "on device); the disk is full: free space, then run again"]
     assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
 
@@ -133,9 +133,9 @@ def test_verify_full_disk_keeps_the_old_json(tmp_path, capsys, monkeypatch):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(os, "fsync", full)
-    code, lines = run_in_process(capsys, verify.main, "zfwarp.verify", "--precision", "float64", "--json", str(path),
+    code, lines = run_in_process(capsys, verify.main, "zfwarp verify", "--precision", "float64", "--json", str(path),
                                  "--overwrite")
-    assert code == 4 and lines[-1] == f"zfwarp.verify: error: {path}: cannot write (No space left on device); " \
+    assert code == 4 and lines[-1] == f"zfwarp verify: error: {path}: cannot write (No space left on device); " \
                                       "the disk is full: free space, then run again"
     assert path.read_text() == "{}" and sorted(os.listdir(tmp_path)) == ["verify.json"]
 

@@ -10,7 +10,7 @@ from zfwarp.boundary.config import InletConfig
 from zfwarp.boundary.reconstruction import SHIPPED, TARGETS, csv_text, evaluate, ventricular_shape_mmhg
 from zfwarp.boundary.waveform import (cosine_bump, cosine_bump_transform, load_waveform,
                                       piecewise_linear_fourier, read_coefficient_file, waveform_from_trace)
-from zfwarp.config import parse_section
+from zfwarp.config import input_path, parse_section
 from zfwarp.errors import ConfigError
 from zfwarp.units import DYN_CM2_PER_MMHG
 
@@ -188,7 +188,7 @@ def test_inlet_config_and_the_shipped_reconstruction():
     cfg = parse_section(InletConfig, {}, "scene.toml", "inlet")
     wave = cfg.build()
     assert wave.n_terms == 600 and wave.period_s == 0.32
-    text = open(cfg.waveform_file).read()
+    text = input_path(cfg.waveform_file, None).read_text()  # a shipped waveform, by its name
     assert text.startswith("# RECONSTRUCTION, NOT MEASURED DATA.\n# CALIBRATED against the FSI")
     # the default curve is the reconstruction's formula with the two calibrated values of its header
     import dataclasses

@@ -276,7 +276,7 @@ def main(argv):
                                         scene_hash="{HASH}")
                 raise stop.error(f"at step {{step}}; wrote {{path}}")
 
-run(main, "zfwarp.simulate")
+run(main, "zfwarp simulate")
 """
 
 
@@ -288,6 +288,6 @@ def test_a_loop_stopped_by_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
     _, err = child.communicate(timeout=30)
     assert child.returncode == 143
     checkpoint = load_latest_checkpoint(tmp_path, HASH, require=True)
-    assert err.strip() == f"zfwarp.simulate: error: stopped by SIGTERM at step {checkpoint.step}; " \
+    assert err.strip() == f"zfwarp simulate: error: stopped by SIGTERM at step {checkpoint.step}; " \
                           f"wrote {checkpoint.path}"
     assert checkpoint.scalars["step"] == checkpoint.step and (checkpoint.arrays["u"] == checkpoint.step).all()

@@ -117,7 +117,7 @@ def test_an_unstable_run_stops_with_exit_3_and_keeps_the_last_good_state(tmp_pat
     result = run_module("zfwarp.simulate", "--config", str(path), "--out", str(out), "--no-progress")
     assert result.returncode == 3, result.stderr
     last = result.stderr.strip().splitlines()[-1]
-    assert last.startswith("zfwarp.simulate: error: unstable at step ") and "largest speed" in last
+    assert last.startswith("zfwarp simulate: error: unstable at step ") and "largest speed" in last
     assert "try dt = 7e-07 s" in last and "Traceback" not in result.stderr
     with h5py.File(out / "last_good_state.h5") as f:
         step = int(f.attrs["step"])

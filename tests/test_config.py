@@ -149,7 +149,7 @@ def test_cli_bad_scene_is_one_line_and_exit_2(tmp_path, run_module):
     result = run_module("zfwarp.simulate", "--config", str(path), "--out", str(tmp_path / "out"))
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
-    assert result.stderr.strip().splitlines()[-1] == f"zfwarp.simulate: error: {path} [grid] h_cm = 'small': " \
+    assert result.stderr.strip().splitlines()[-1] == f"zfwarp simulate: error: {path} [grid] h_cm = 'small': " \
                                                      "expected a number"
 
 

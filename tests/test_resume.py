@@ -177,7 +177,7 @@ def test_sigterm_writes_a_checkpoint_and_exits_143_then_resume_finishes(scene, r
     result = stop_after_checkpoint(simulate(scene, out), out, 20, signal.SIGTERM)
     assert result.returncode == 143, result.stderr
     lines = error_lines(result)
-    assert len(lines) == 1 and lines[0].startswith("zfwarp.simulate: error: stopped by SIGTERM at step "), lines
+    assert len(lines) == 1 and lines[0].startswith("zfwarp simulate: error: stopped by SIGTERM at step "), lines
     step = int(lines[0].split("at step ")[1].split(",")[0])
     assert f"wrote {checkpoint_path(out, step)}: continue with --resume" in lines[0]
     assert list_checkpoints(out)[-1][0] == step < STEPS

@@ -145,7 +145,7 @@ def test_shipped_two_cycle_curve_is_its_header_parameters():
     np.testing.assert_allclose(rows(text), rows(reconstruction.csv_text(prm, {})), rtol=0, atol=2e-6)
     for scene in ("zebrafish", "zebrafish_coarse", "zebrafish_coarse_mask", "zebrafish_mask"):
         inlet = tomllib.loads((ROOT / "configs" / f"{scene}.toml").read_text())["inlet"]
-        assert inlet["waveform_file"] == "configs/ventricular_pressure_calibrated_2cycles.csv", scene
+        assert inlet["waveform_file"] == "ventricular_pressure_calibrated_2cycles.csv", scene
 
 
 def test_minimax_needs_the_second_cycle_and_the_source_curve(tmp_path):

@@ -42,8 +42,9 @@ CPU_CELLS = (32, 32, 64)
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser = argparse.ArgumentParser(prog="zfwarp bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="auto",
+                        help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--cells", help="grid as NX,NY,NZ (default 104,104,256 on CUDA, 32,32,64 on the CPU)")
     parser.add_argument("--precision", default="float32", choices=("float32", "float64"))
     parser.add_argument("--repeat", type=int, default=0, help="timed repetitions (default 50 CUDA, 5 CPU)")
@@ -563,4 +564,4 @@ def _report(args, argv, device: str, cells, repeat: int, rows: list, copy_gbs: f
 
 
 if __name__ == "__main__":
-    run(main, "zfwarp.bench")
+    run(main, "zfwarp bench")

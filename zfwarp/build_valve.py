@@ -27,14 +27,14 @@ from .errors import ConfigError, OutputError
 from .output import error_reason, make_directory, output_error, write_json
 from .scene import load_scene
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml"
+DEFAULT_SCENE = "zebrafish"
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.build_valve", description="Build the valve and its test chamber from a scene "
+    parser = argparse.ArgumentParser(prog="zfwarp build-valve", description="Build the valve and its test chamber from a scene "
                                      "(design-based elasticity; see docs/valve.md).")
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
-                        help="scene file with a [valve] block (default configs/zebrafish.toml)")
+    parser.add_argument("--scene", "--config", dest="scene", default=DEFAULT_SCENE,
+                        help="a scene file with a [valve] block, or a shipped scene's name (default zebrafish)")
     parser.add_argument("--out", type=Path, help="output directory (default: a new runs/valve-<scene>-<date>-<time>)")
     parser.add_argument("--overwrite", action="store_true", help="replace the results in an existing --out")
     parser.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
@@ -129,7 +129,7 @@ def _check_space(model, directory: Path, out: Path) -> None:
 
 def main(argv=None) -> int:
     args = _parse(argv)
-    scene = load_scene(args.config)
+    scene = load_scene(args.scene)
     scene.require("valve", command="zfwarp.build_valve")
     out = args.out or Path("runs") / f"valve-{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     _check_out(out, args.overwrite)
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     try:
         from .valve.build import build_valve
         built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
-        built.summary.update({"scene": scene.name, "scene_file": str(args.config), "scene_hash": scene.hash,
+        built.summary.update({"scene": scene.name, "scene_file": scene.source, "scene_hash": scene.hash,
                               "pressure_mmhg": scene.valve.pressure_mmhg, "valve": as_dict(scene.valve),
                               "tube": as_dict(scene.tube) if scene.tube else None})
         _check_space(built.model, staging, out)
@@ -166,4 +166,4 @@ def main(argv=None) -> int:
     return 0
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.build_valve")
+    run(main, "zfwarp build-valve")

@@ -23,13 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .build_valve import DEFAULT_CONFIG
+from .build_valve import DEFAULT_SCENE
 from .cli import run
 from .cluster import add_arguments, client_for
-from .config import read_toml
 from .errors import ConfigError, ZfwarpError
 from .output import prepare_output_dir, write_json
-from .scene import load_scene
+from .scene import load_scene, scene_table
 from .sweep import run_points
 from .sweep_spec import key_type, make_point
 
@@ -46,8 +45,9 @@ def _floats(text: str, flag: str) -> list[float]:
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.calibrate", description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="base scene (default configs/zebrafish.toml)")
+    parser = argparse.ArgumentParser(prog="zfwarp calibrate", description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", "--config", dest="scene", default=DEFAULT_SCENE,
+                        help="base scene: a file or a shipped scene's name (default zebrafish)")
     parser.add_argument("--parameters", default="valve.alpha_dyn,valve.beta_dyn",
                         help="scene keys to calibrate, comma-separated (default valve.alpha_dyn,valve.beta_dyn)")
     parser.add_argument("--start", help="their starting values, comma-separated (default: the scene's)")
@@ -190,9 +190,9 @@ def main(argv=None) -> int:
     import csv
 
     args = _parse(argv)
-    scene = load_scene(args.config)
+    scene = load_scene(args.scene)
     scene.require("valve", command="zfwarp.calibrate")
-    base = read_toml(args.config)
+    base = scene_table(scene.source)
     scene_values = [float(functools.reduce(getattr, key.split("."), scene)) for key in args.parameters]
     start = np.array(_floats(args.start, "--start") if args.start else scene_values)
     if len(start) != len(args.parameters) or not np.all(start > 0):
@@ -200,14 +200,14 @@ def main(argv=None) -> int:
                           f"parameter ({', '.join(args.parameters)})")
     for n in args.n + ([args.check_n] if args.check_n else []):  # every stage's scene is checked before any runs
         make_point(base, {"valve.n_circumferential": n, **dict(zip(args.parameters, start.tolist()))}, 0,
-                   str(args.config))
+                   scene.source)
     out = prepare_output_dir(args.out, "calibration", args.overwrite)
 
     started = time.perf_counter()
     with client_for(args) as (client, where):
         print(f"calibrating {', '.join(args.parameters)} from {start.tolist()} toward {args.targets} at N = "
               f"{args.n} on {where}")
-        evaluations = Evaluations(client, base, args.parameters, args.targets, out / "points", str(args.config))
+        evaluations = Evaluations(client, base, args.parameters, args.targets, out / "points", scene.source)
         evaluations.tolerance_um = args.tolerance_um
         stages = calibrate(evaluations, start, args.n, args.max_evaluations)
         check = None
@@ -218,7 +218,7 @@ def main(argv=None) -> int:
                      "metrics": {m: record["metrics"].get(m) for m in args.targets}}
     wall = time.perf_counter() - started
 
-    result = {"base_scene": str(args.config), "parameters": args.parameters, "start": start.tolist(),
+    result = {"base_scene": scene.source, "parameters": args.parameters, "start": start.tolist(),
               "scene_values": scene_values, "targets": args.targets, "stages": stages, "check": check,
               "builds": len(evaluations.log), "wall_time_s": round(wall, 1), "cluster": where,
               "path": evaluations.log}
@@ -242,4 +242,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.calibrate")
+    run(main, "zfwarp calibrate")

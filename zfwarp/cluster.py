@@ -21,16 +21,25 @@ from .errors import ConfigError
 SINGLE_THREADED = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
+def _distributed():
+    """Dask's distributed scheduler, an optional dependency: a one-line error where it is missing."""
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError("this needs Dask: pip install 'zfwarp[dask]', or pass --serial") from None
+    return distributed
+
+
 def local_cluster(workers: int | None = None):
     """A LocalCluster of ``workers`` processes (default: one per core), one thread each."""
-    from distributed import LocalCluster
-    return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+    return _distributed().LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                         dashboard_address=None, silence_logs=logging.ERROR, env=SINGLE_THREADED)
 
 
 def gpu_cluster(gpus: int):
     """One worker per GPU: worker i sees only GPU i (CUDA_VISIBLE_DEVICES) and offers the resource GPU = 1."""
-    from distributed import Nanny, Scheduler, SpecCluster
+    dask = _distributed()
+    Nanny, Scheduler, SpecCluster = dask.Nanny, dask.Scheduler, dask.SpecCluster
     workers = {f"gpu{i}": {"cls": Nanny, "options": {
         "nthreads": 1, "resources": {"GPU": 1}, "silence_logs": logging.ERROR,
         "env": {**SINGLE_THREADED, "CUDA_VISIBLE_DEVICES": str(i)}}} for i in range(gpus)}
@@ -76,7 +85,7 @@ def as_completed(futures):
     futures = list(futures)
     if all(isinstance(f, SerialFuture) for f in futures):
         return iter(futures)
-    from distributed import as_completed as dask_as_completed
+    dask_as_completed = _distributed().as_completed
     return dask_as_completed(futures)
 
 
@@ -105,7 +114,7 @@ def client_for(args):
     if args.serial:
         yield SerialClient(), "this process, one task after another"
         return
-    from distributed import Client
+    Client = _distributed().Client
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout="10s")

@@ -21,6 +21,24 @@ from pathlib import Path
 from .errors import ConfigError
 
 
+def shipped_dir() -> Path:
+    """The folder of the scenes and waveforms zfwarp ships: ``zfwarp/configs`` in an installed copy,
+    the checkout's ``configs/`` in an editable one."""
+    here = Path(__file__).resolve().parent
+    installed = here / "configs"
+    return installed if installed.is_dir() else here.parent / "configs"
+
+
+def input_path(value: str | Path, scene_file: str | Path | None) -> Path:
+    """A file a scene names: an absolute path as it is; a relative one beside the scene file, else
+    among the shipped files (so any scene may name a shipped waveform by its file name)."""
+    path = Path(value)
+    if path.is_absolute():
+        return path
+    candidates = ([Path(scene_file).resolve().parent / path] if scene_file else []) + [shipped_dir() / path]
+    return next((c for c in candidates if c.exists()), candidates[0])
+
+
 def option(default=dataclasses.MISSING, doc: str = "", *, gt=None, ge=None, lt=None, le=None,
            choices=None, length=None, default_factory=dataclasses.MISSING):
     """A dataclass field with its documentation and the checks applied on parsing."""

@@ -21,8 +21,11 @@ def real_types(precision: str):
 
 
 def resolve_device(name: str) -> str:
-    """Check that ``name`` ('cpu', 'cuda', 'cuda:N') is a device here; return its Warp alias."""
+    """Check that ``name`` ('auto', 'cpu', 'cuda', 'cuda:N') is a device here; return its Warp alias
+    ('auto': the first CUDA device where there is one, else the CPU)."""
     wp.init()
+    if name == "auto":
+        return wp.get_device("cuda").alias if wp.is_cuda_available() else "cpu"
     if name == "cpu":
         return "cpu"
     if name.startswith("cuda"):
@@ -33,7 +36,7 @@ def resolve_device(name: str) -> str:
         except (ValueError, RuntimeError):
             count = wp.get_cuda_device_count()
             raise ConfigError(f"--device {name}: no such device (this machine has {count} CUDA devices)") from None
-    raise ConfigError(f"--device {name}: expected 'cpu', 'cuda' or 'cuda:N'")
+    raise ConfigError(f"--device {name}: expected 'auto', 'cpu', 'cuda' or 'cuda:N'")
 
 
 def device_description(device: str) -> str:

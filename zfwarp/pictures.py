@@ -15,7 +15,7 @@ from .cli import run
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.pictures",
+    parser = argparse.ArgumentParser(prog="zfwarp pictures",
                                      description="PNG pictures of a valve run, like the paper's figures.")
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--out", type=Path, help="where the PNGs go (default RUN_DIR/pictures)")
@@ -37,4 +37,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.pictures")
+    run(main, "zfwarp pictures")

@@ -56,7 +56,7 @@ def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.report", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="zfwarp report", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--cycle", type=int, default=-1, help="cycle to report, from 0 (default: the last complete)")
     args = parser.parse_args(argv)
@@ -74,4 +74,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.report")
+    run(main, "zfwarp report")

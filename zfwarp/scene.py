@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .boundary.config import InletConfig, OutletConfig
-from .config import ConfigError, config_hash, option, parse_section, read_toml
+from .config import ConfigError, config_hash, option, parse_section, read_toml, shipped_dir
 from .fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
 from .grid import GridConfig
 from .ib import IBConfig
@@ -58,9 +58,44 @@ class Scene:
         return config_hash(dataclasses.replace(self, source=""))
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Parse a scene file; any problem is a one-line ConfigError naming the file and the key."""
-    path = Path(path)
+def shipped_scenes() -> list[str]:
+    """The names of the scenes zfwarp ships (``load_scene`` takes them as they are)."""
+    return sorted(p.stem for p in shipped_dir().glob("*.toml"))
+
+
+def scene_path(scene: str | Path) -> Path:
+    """The file of a scene given by path, or by the name of a shipped scene ("zebrafish_small")."""
+    path = Path(scene)
+    if path.suffix or path.exists() or len(path.parts) > 1:
+        return path
+    shipped = shipped_dir() / f"{scene}.toml"
+    if not shipped.is_file():
+        raise ConfigError(f"scene {str(scene)!r}: no such file, and no shipped scene of that name (shipped: "
+                          f"{', '.join(shipped_scenes())})")
+    return shipped
+
+
+# the keys that name input files, resolved against the scene file's folder (``config.input_path``)
+INPUT_FILE_KEYS = (("inlet", "waveform_file"), ("ib", "model_file"))
+
+
+def scene_table(path: str | Path) -> dict:
+    """A scene file's TOML table with its input files beside it made absolute, for a scene derived
+    from it and written elsewhere (a sweep's or study's point)."""
+    table = read_toml(Path(path))
+    for block, key in INPUT_FILE_KEYS:
+        value = table.get(block, {}).get(key) if isinstance(table.get(block), dict) else None
+        if isinstance(value, str) and not Path(value).is_absolute():
+            beside = Path(path).resolve().parent / value
+            if beside.exists():
+                table[block][key] = str(beside)
+    return table
+
+
+def load_scene(scene: str | Path) -> Scene:
+    """Parse a scene file, or a shipped scene by its name; any problem is a one-line ConfigError
+    naming the file and the key."""
+    path = scene_path(scene)
     table = read_toml(path)
     if "source" in table:
         raise ConfigError(f"{path}: unknown key 'source'")

@@ -1,9 +1,9 @@
 """``python -m zfwarp.simulate``: run a scene and report what it computed.
 
-    python -m zfwarp.simulate [--config FILE] [--device cpu|cuda] [--out DIR] [--cycles C] [--steps N]
+    python -m zfwarp.simulate [--scene NAME|FILE] [--device auto|cpu|cuda] [--out DIR] [--cycles C] [--steps N]
                               [--overwrite | --resume] [--wall-time-limit S] [--no-progress] [--no-pictures]
 
-The default scene is configs/zebrafish_small.toml: the zebrafish valve at the smallest size that still
+The default scene is zebrafish_small (configs/zebrafish_small.toml): the zebrafish valve at the smallest size that still
 opens and closes, one cardiac cycle on a laptop CPU. A scene with an [ib] block immerses a structure
 (read from its model_file, or built from [valve] and [tube]); [inlet] drives the inlet lumen with a
 ventricular pressure waveform and [outlet] closes the outlet with an RCR model. Writes into DIR:
@@ -34,14 +34,14 @@ from .scene import load_scene
 from .timestepping import FSIModel, Simulation, scene_structure
 from .valve.model import save_h5
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.simulate", description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG,
-                        help="scene file (default configs/zebrafish_small.toml)")
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser = argparse.ArgumentParser(prog="zfwarp simulate", description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", "--config", dest="scene", default="zebrafish_small",
+                        help="a scene file, or a shipped scene's name (default zebrafish_small)")
+    parser.add_argument("--device", default="auto",
+                        help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--out", type=Path, help="output directory (default: a new runs/<scene>-<date>-<time>)")
     parser.add_argument("--cycles", type=float, help="run this many cardiac cycles instead of the scene's [time]")
     parser.add_argument("--steps", type=int, help="run this many steps instead of the scene's end time")
@@ -97,7 +97,7 @@ def _model(args, scene, device, resumed):
 
 def main(argv=None) -> int:
     args = _parse(argv)
-    scene = load_scene(args.config)
+    scene = load_scene(args.scene)
     scene.require("grid", "fluid", "time", command="zfwarp.simulate")
     resumed = load_latest_checkpoint(args.out, scene.hash, require=True) if args.resume else None
     model, out, steps, source = _model(args, scene, resolve_device(args.device), resumed)
@@ -123,4 +123,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "zfwarp.simulate")
+    run(main, "zfwarp simulate")

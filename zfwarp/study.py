@@ -30,7 +30,7 @@ from .study_spec import RESULTS_FILE, load_study, stored_rows
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.study", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="zfwarp study", description=__doc__.splitlines()[0])
     parser.add_argument("study", type=Path, help="study file (TOML; see docs/accuracy.md)")
     parser.add_argument("--out", type=Path, help="output directory (default runs/study-<study file name>)")
     parser.add_argument("--add-run", action="append", default=[], metavar="[LABEL=]DIR",
@@ -465,4 +465,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.study")
+    run(main, "zfwarp study")

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .config import ConfigError, read_toml
-from .scene import load_scene
+from .scene import load_scene, scene_table
 from .sweep_spec import Point, _flatten, key_type, make_point, put
 
 KINDS = ("accuracy", "stability")
@@ -173,7 +173,7 @@ def load_study(path: str | Path, add_runs: tuple[str, ...] = ()) -> Study:
     if not base_path.is_file():
         raise ConfigError(f"{where} scene = {table['scene']!r}: no such scene file ({base_path})")
     load_scene(base_path)  # the base scene's own problems are named in its own file
-    base = read_toml(base_path)
+    base = scene_table(base_path)
     if "window_s" not in table:
         raise ConfigError(f"{where}: no window_s: expected window_s = [start, end] in s of the cycle")
     window = _window(table["window_s"], where)

@@ -30,7 +30,7 @@ MARKER = "sweep.json"
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.sweep", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="zfwarp sweep", description=__doc__.splitlines()[0])
     parser.add_argument("sweep", type=Path, help="sweep file (TOML; see docs/sweeps.md)")
     parser.add_argument("--out", type=Path, help="output directory (default runs/sweep-<sweep file name>; "
                         "running again into it skips the points already done)")
@@ -158,4 +158,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.sweep")
+    run(main, "zfwarp sweep")

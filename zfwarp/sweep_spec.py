@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError, option, parse_section, read_toml
-from .scene import Scene, load_scene
+from .scene import Scene, load_scene, scene_table
 
 COMMANDS = ("build_valve", "simulate")
 DEFAULT_METRICS = {"build_valve": ("free_edge_length_um", "leaflet_height_um", "mean_tangent_modulus_circ",
@@ -215,7 +215,7 @@ def load_sweep(path: str | Path) -> Sweep:
     if not base_path.is_file():
         raise ConfigError(f"{path}: scene = {options.scene!r}: no such scene file ({base_path})")
     load_scene(base_path)  # the base scene's own problems are named in its own file
-    base = read_toml(base_path)
+    base = scene_table(base_path)
 
     fixed = _flatten(blocks["set"], lambda v: False)
     for key in fixed:

@@ -21,8 +21,9 @@ from .output import prepare_output_file, write_json
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.verify", description=__doc__.splitlines()[0])
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    parser = argparse.ArgumentParser(prog="zfwarp verify", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="auto",
+                        help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--precision", default="float64,float32", help="comma-separated list (default both)")
     parser.add_argument("--only", default="", help="comma-separated problem names (default all)")
     parser.add_argument("--quick", action="store_true", help="smallest sizes only (what the tests run)")
@@ -80,4 +81,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "zfwarp.verify")
+    run(main, "zfwarp verify")

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import option
+from ..config import input_path, option
 from ..units import mmhg_to_dyn_cm2
 from .rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
 from .waveform import FourierWaveform, load_waveform
@@ -19,10 +19,9 @@ from .waveform import FourierWaveform, load_waveform
 class InletConfig:
     """Scene block ``[inlet]``: the ventricular pressure P_V(t) (fsi.md section 6)."""
 
-    waveform_file: str = option("configs/ventricular_pressure_calibrated.csv",
+    waveform_file: str = option("ventricular_pressure_calibrated.csv",
                                 doc="CSV trace (t_s, p_mmhg) or the authors' Fourier coefficient file; a "
-                                    "relative path from the working directory, else from the scene file's "
-                                    "folder or the one above it")
+                                    "relative path beside the scene file, else a shipped waveform's name")
     waveform_format: str = option("auto", doc="'csv', 'coefficients', or 'auto' (.csv suffix = trace)",
                                   choices=("auto", "csv", "coefficients"))
     cycle_s: float = option(0.32, doc="simulated cardiac cycle (s); the trace is time-scaled to it", gt=0.0)
@@ -34,13 +33,9 @@ class InletConfig:
     phase_offset_s: float = option(0.0, doc="time into the cycle at which the run starts (s)", ge=0.0)
 
     def build(self, scene_file: str | Path | None = None) -> FourierWaveform:
-        """The waveform. A relative ``waveform_file`` is looked for in the working directory, then
-        beside ``scene_file``, then one level above it (a scene in configs/ names "configs/...")."""
-        path = Path(self.waveform_file)
-        if scene_file and not path.is_absolute() and not path.exists():
-            here = Path(scene_file).resolve().parent
-            path = next((c for c in (here / path, here.parent / path) if c.exists()), path)
-        return load_waveform(path, cycle_s=self.cycle_s, source_period_s=self.source_period_s,
+        """The waveform; a relative ``waveform_file`` is looked for beside ``scene_file``, then among
+        the shipped waveforms (``config.input_path``)."""
+        return load_waveform(input_path(self.waveform_file, scene_file), cycle_s=self.cycle_s, source_period_s=self.source_period_s,
                              smoothing_radius_s=self.smoothing_radius_s, n_terms=self.fourier_terms,
                              phase_offset_s=self.phase_offset_s, file_format=self.waveform_format)
 

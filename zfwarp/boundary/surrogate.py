@@ -244,7 +244,7 @@ def header_lines(law: ValveLaw, source: str, cycle: int, prm, moved, numbers: di
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m zfwarp.boundary.surrogate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="zfwarp surrogate", description=__doc__.splitlines()[0])
     parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (the cycle of --cycle is fitted)")
     parser.add_argument("--cycle-s", type=float, default=reconstruction.SHIPPED.cycle_s)
     parser.add_argument("--cycle", type=int, choices=(1, 2), default=1,
@@ -284,4 +284,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run(main, "python -m zfwarp.boundary.surrogate")
+    run(main, "zfwarp surrogate")

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..config import input_path
 from ..device import host_float64
 from ..errors import ConfigError
 from ..fluid.boundary import lumen_mask
@@ -96,8 +97,9 @@ def scene_structure(scene, built=None):
     if scene.ib is None:
         return None, None
     if scene.ib.model_file:
-        load_body(scene.ib.model_file)  # one-line messages for a missing or malformed file
-        return load_h5(scene.ib.model_file), scene.ib.model_file
+        path = input_path(scene.ib.model_file, scene.source)
+        load_body(path)  # one-line messages for a missing or malformed file
+        return load_h5(path), str(path)
     if built is not None and built.is_file():
         return load_h5(built), f"{built}, built by the run resumed"
     scene.require("valve", command="a run with an [ib] block without model_file")
