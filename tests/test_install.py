@@ -43,5 +43,19 @@ def test_the_installed_package_runs_a_shipped_scene_by_name_from_an_empty_folder
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["steps"] == 40 and summary["scene"] == "zebrafish_small"
-    assert Path(summary["scene_file"]).is_relative_to(installed)  # the package's own copy, not the checkout's
+    assert summary["scene_file"] == "zebrafish_small" and summary["format_version"] == 1
+    assert str(installed / "zfwarp" / "configs" / "zebrafish_small.toml") in done.stdout  # the package's own copy
     assert "ventricular_pressure_calibrated.csv" in done.stdout  # the shipped waveform, found beside it
+
+
+def test_every_summary_key_is_documented(installed, tmp_path):
+    """A duct run and a short valve run: each key of summary.json is named in docs/outputs.md."""
+    import re
+
+    documented = set(re.findall(r"`([a-z_0-9]+)`", (ROOT / "docs" / "outputs.md").read_text()))
+    for scene, steps in (("duct", "20"), ("zebrafish_small", "20")):
+        done = _zfwarp(installed, tmp_path, "simulate", "--scene", scene, "--steps", steps, "--device", "cpu",
+                       "--out", scene, "--no-pictures")
+        assert done.returncode == 0, done.stderr[-2000:]
+        summary = json.loads((tmp_path / scene / "summary.json").read_text())
+        assert set(summary) - documented == set(), scene

@@ -9,7 +9,7 @@ import pytest
 import zfwarp.output.pictures as pictures
 from zfwarp.analysis import cycle_metrics
 from zfwarp.grid import Grid
-from zfwarp.output import write_timeseries
+from zfwarp.output.timeseries import write_timeseries
 from zfwarp.output.pictures import PICTURES_3D, make_pictures
 from zfwarp.output.vtk import VTKSeries, fluid_image, structure_polydata
 from zfwarp.valve.build import build_valve

@@ -53,6 +53,14 @@ class Scene:
                 raise ConfigError(f"{self.source}: missing block [{block}], needed by {command}")
 
     @property
+    def origin(self) -> str:
+        """Where the scene came from, fit to record: a shipped scene's name (what ``load_scene`` takes
+        back anywhere), else its file as given."""
+        source = Path(self.source)
+        shipped = shipped_dir() / f"{source.stem}.toml"
+        return source.stem if shipped.is_file() and source.resolve() == shipped.resolve() else self.source
+
+    @property
     def hash(self) -> str:
         """Hash of the physics and numerics (the file's path is left out)."""
         return config_hash(dataclasses.replace(self, source=""))

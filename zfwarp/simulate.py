@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     if resumed is not None:
         print(f"resumed from {resumed.path} (step {resumed.step}, t = {model.time_s:.6g} s)", flush=True)
     sim.run()
-    summary = run_summary(sim, checkpointer.wall_time_s(), out, checkpointer.resumed_from)
+    summary = run_summary(sim, checkpointer.wall_time_s(), checkpointer.resumed_from)
     comparison = ""
     if model.cycle_s is not None and model.is_valve:
         metrics, comparison = valve_report(out, model.structure_model)

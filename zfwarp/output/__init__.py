@@ -147,14 +147,6 @@ def write_json(path: Path, data: dict) -> None:
         tmp.write_text(text)
 
 
-def write_timeseries(path: Path, columns: dict[str, list], attrs: dict) -> None:
-    """Write equal-length columns (one dataset each) and attributes to an HDF5 file."""
-    with replacing(path) as tmp, new_hdf5(tmp) as f:
-        for name, values in columns.items():
-            f.create_dataset(name, data=np.asarray(values, dtype=np.float64))
-        set_attrs(f, attrs)
-
-
 def write_state(path: Path, arrays: dict[str, np.ndarray], attrs: dict) -> None:
     """Write a solver state (named arrays and scalar attributes) to HDF5 through a rename."""
     with replacing(path) as tmp, new_hdf5(tmp) as f:

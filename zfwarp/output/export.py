@@ -20,7 +20,7 @@ def structure_model_of(run_dir: Path):
     path = run_dir / "model.h5"
     if not path.is_file():
         summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
-        path = Path(summary.get("model_file") or run_dir / "model.h5")
+        path = run_dir / summary.get("model_file", "model.h5")  # a relative one is the run directory's
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no structure model (model.h5, or the summary's model_file {str(path)!r})")
     return load_h5(path)

@@ -3,7 +3,6 @@ and the closing lines, from the model and the run loop (never changing either)."
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
@@ -12,6 +11,9 @@ from ..config import as_dict
 from ..device import device_description
 from ..units import ML_PER_UL, mmhg_to_dyn_cm2
 from ..verification.exact import duct_flow_rate
+
+
+SUMMARY_FORMAT_VERSION = 1  # summary.json's keys and meanings (docs/outputs.md); raised when they change
 
 
 def series_attrs(model) -> dict:
@@ -74,12 +76,13 @@ def duct_reference_ml_s(model) -> float | None:
     return duct_flow_rate(a, c, gradient, scene.fluid.viscosity_poise)
 
 
-def run_summary(sim, wall_time_s: float, out: Path, resumed_from: list[int]) -> dict:
+def run_summary(sim, wall_time_s: float, resumed_from: list[int]) -> dict:
     """summary.json's numbers for a finished run (the valve metrics are added by ``report``)."""
     model = sim.model
     scene, steps, iterations = model.scene, sim.stop_step, model.fluid.poisson.iterations
     summary = {
-        "scene": scene.name, "scene_hash": scene.hash, "scene_file": str(scene.source), "zfwarp": __version__,
+        "format_version": SUMMARY_FORMAT_VERSION,
+        "scene": scene.name, "scene_hash": scene.hash, "scene_file": scene.origin, "zfwarp": __version__,
         "device": device_description(model.device), "precision": scene.precision,
         "cells": list(model.fluid.grid.shape), "h_cm": model.fluid.grid.h_cm, "dt_s": model.dt_s, "steps": steps,
         "time_s": model.time_s, "wall_time_s": wall_time_s, "ms_per_step": 1e3 * wall_time_s / steps,
@@ -93,7 +96,7 @@ def run_summary(sim, wall_time_s: float, out: Path, resumed_from: list[int]) -> 
         moved = np.linalg.norm(model.positions_numpy() - model.structure_model.points_cm, axis=1)
         summary.update({"structure_points": int(moved.size), "delta": scene.ib.delta, "scheme": scene.ib.scheme,
                         "max_point_displacement_um": float(moved.max() * 1e4),
-                        "model_file": scene.ib.model_file or str(out / "model.h5")})
+                        "model_file": scene.ib.model_file or "model.h5"})  # relative: the run's own
     reference = duct_reference_ml_s(model)
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL

@@ -1,8 +1,11 @@
 """A time series appended as a run goes: rows are buffered and written in chunks, so a run killed
 at any moment (even by SIGKILL) leaves a readable file with every row flushed before it.
 
-The file has one resizable, chunked float64 dataset per column, all of one length, and the
-attributes given. The first column is the key a resume truncates on (the step, or the time).
+The file has one resizable, chunked dataset per column, all of one length, and the attributes
+given. The first column is the key a resume truncates on (the step, or the time). Each dataset
+carries its ``units`` (read from the name's unit suffix, ``q_valve_ml_s`` -> ``ml/s``); ``t_s`` is a
+dimension scale of all the others, so netCDF readers (xarray with h5netcdf) open the file with time
+as its coordinate; counts (``step``, ``cg_iterations``) are integers.
 """
 
 from __future__ import annotations
@@ -15,6 +18,26 @@ from ..errors import ConfigError
 from . import error_reason, hdf5_os_error, new_hdf5, output_error, replacing, set_attrs
 
 CHUNK_ROWS = 1024
+INTEGER_COLUMNS = ("step", "cg_iterations")
+# unit suffixes of column names, longest first
+UNITS = (("_ml_s", "ml/s"), ("_cm_s", "cm/s"), ("_mmhg", "mmHg"), ("_dyn_cm2", "dyn/cm^2"), ("_erg", "erg"),
+         ("_ul", "ul"), ("_cm", "cm"), ("_s", "s"))
+
+
+def column_units(name: str) -> str:
+    """The unit a column's name carries ("1" for a count or a ratio)."""
+    return next((unit for suffix, unit in UNITS if name.endswith(suffix)), "1")
+
+
+def describe_columns(f, columns: list[str]) -> None:
+    """Units on every column; ``t_s`` as the dimension scale of the others."""
+    for name in columns:
+        f[name].attrs["units"] = column_units(name)
+    if "t_s" in columns:
+        f["t_s"].make_scale("t_s")
+        for name in columns:
+            if name != "t_s":
+                f[name].dims[0].attach_scale(f["t_s"])
 
 
 class TimeseriesWriter:
@@ -38,8 +61,10 @@ class TimeseriesWriter:
         # created complete (the rows kept by a resume included) beside the old file, then renamed
         with replacing(self.path) as tmp, new_hdf5(tmp) as f:
             for name in self.columns:
-                data = rows.get(name, np.zeros(0))
-                f.create_dataset(name, data=data, maxshape=(None,), chunks=(CHUNK_ROWS,), dtype=np.float64)
+                dtype = np.int64 if name in INTEGER_COLUMNS else np.float64
+                f.create_dataset(name, data=rows.get(name, np.zeros(0, dtype)), maxshape=(None,), chunks=(CHUNK_ROWS,),
+                                 dtype=dtype)
+            describe_columns(f, self.columns)
             set_attrs(f, {**(attrs or {}), "columns": self.columns})
         try:
             self._file = h5py.File(self.path, "r+")
@@ -85,7 +110,7 @@ class TimeseriesWriter:
             for j, name in enumerate(self.columns):
                 dataset = self._file[name]
                 dataset.resize((n + len(block),))
-                dataset[n:] = block[:, j]
+                dataset[n:] = block[:, j].astype(dataset.dtype)
             self._file.flush()
         except (OSError, RuntimeError) as err:
             os_err = err if isinstance(err, OSError) else hdf5_os_error(err)
@@ -109,3 +134,13 @@ class TimeseriesWriter:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def write_timeseries(path: Path, columns: dict[str, list], attrs: dict) -> None:
+    """Write equal-length columns (one dataset each) and attributes to an HDF5 file at once,
+    described as the appending writer describes its columns."""
+    with replacing(path) as tmp, new_hdf5(tmp) as f:
+        for name, values in columns.items():
+            f.create_dataset(name, data=np.asarray(values, dtype=np.int64 if name in INTEGER_COLUMNS else np.float64))
+        describe_columns(f, list(columns))
+        set_attrs(f, attrs)
