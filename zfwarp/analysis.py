@@ -16,7 +16,7 @@ from .units import ML_PER_NL, ML_PER_UL
 from .valve.constitutive import StressEstimate
 from .valve.model import DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, KIND_LEAFLET
 
-# The paper's FSI results (second cycle, fine scene; ../shared/spec/README.md). Mechanics: diastole, layer 1.
+# The paper's FSI results (second cycle, fine scene: the paper's results section and its table). Mechanics: diastole, layer 1.
 PAPER_VALUES = {
     "stroke_volume_nl": 266.0, "q_max_ul_s": 5.25, "q_mean_ul_s": 2.85, "re_max": 2.30, "re_mean": 1.25,
     "p_ao_min_mmhg": 0.52, "p_ao_max_mmhg": 2.14, "p_ao_mean_mmhg": 1.10,

@@ -107,8 +107,8 @@ def report(summary: dict) -> str:
     for stage in ("loaded", "open"):
         lines.append(f"{stage} solve: ||F||_2 = {summary['residual_' + stage]:.2e} dyn after "
                      f"{summary['newton_iterations_' + stage]} Newton iterations")
-    lines.append(f"open valve with its free edge released (the FSI start): ||F||_2 = "
-                 f"{summary['residual_open_released']:.2e} dyn, not an equilibrium (model.md 4)")
+    lines.append(f"open valve with its free edge let go (the FSI start): ||F||_2 = "
+                 f"{summary['residual_open_free_edge']:.2e} dyn, not an equilibrium (docs/valve.md)")
     lines.append(f"points {summary['n_points']}, links {summary['n_links']}, targets {summary['n_targets']}")
     lines.append("stage times (s): " + ", ".join(f"{k} {v:.2f}" for k, v in summary["stage_times_s"].items())
                  + f"; construction {summary['build_time_s']:.1f} s, with output {summary['total_time_s']:.1f} s")

@@ -2,7 +2,7 @@
 
 Each block of a scene (``[grid]``, ``[fluid]``, ...) is a frozen dataclass that lives beside the
 code that reads it. Its fields carry their unit in the name (``h_cm``, ``dt_s``) and metadata made
-with :func:`option`: a one-line doc and the allowed range or choices. :func:`parse_section` checks
+with :func:`option`: a one-line doc and the permitted range or choices. :func:`parse_section` checks
 a TOML table against such a class and raises :class:`ConfigError` with one line that names the
 file, the key, the value and what was expected.
 """

@@ -41,7 +41,7 @@ def _parse(argv):
                         help="run nothing: table and chart from the runs already in DIR (and --add-run)")
     parser.add_argument("--write-scenes", action="store_true",
                         help="run nothing: write each variant's scene to DIR/runs/<label>/scene.toml (to run one by "
-                        "hand, e.g. with simulate --resume across sessions; the study then reads it back)")
+                        "hand, e.g. with simulate --resume across jobs; the study then reads it back)")
     add_arguments(parser)
     return parser.parse_args(argv)
 

@@ -109,10 +109,10 @@ class Study:
     base_table: dict = field(default_factory=dict)
 
 
-def _unknown(table: dict, allowed: set, where: str) -> None:
+def _unknown(table: dict, known: set, where: str) -> None:
     for key in table:
-        if key not in allowed:
-            raise ConfigError(f"{where}: unknown key {key!r} (expected one of: {', '.join(sorted(allowed))})")
+        if key not in known:
+            raise ConfigError(f"{where}: unknown key {key!r} (expected one of: {', '.join(sorted(known))})")
 
 
 def _window(value, where: str) -> tuple[float, float]:

@@ -162,7 +162,7 @@ def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None
     return best, surrogate_metrics(best, law, rcr)
 
 
-#: The second-cycle flow and pressure metrics that issue 5 holds to 15% of the paper's.
+#: The second-cycle flow and pressure metrics the minimax calibration fits (calibration targets, not predictions).
 MINIMAX_KEYS = ("stroke_volume_nl", "q_max_ul_s", "q_mean_ul_s", "p_ao_min_mmhg", "p_ao_max_mmhg",
                 "p_ao_mean_mmhg", "gradient_peak_mmhg", "gradient_mean_mmhg")
 #: What the minimax calibration moves: the peak, the end of relaxation and the time to the peak.

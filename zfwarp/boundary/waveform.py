@@ -139,7 +139,7 @@ def _read_lines(path: Path) -> list[str]:
 
 def read_trace_csv(path) -> tuple[np.ndarray, np.ndarray]:
     """(t in s, p in mmHg) from a CSV: two comma-separated columns, '#' comments and blank lines
-    skipped, one non-numeric header line allowed before the data. Checks: at least 2 samples, times
+    skipped, one non-numeric header line may come before the data. Checks: at least 2 samples, times
     finite and strictly increasing, pressures finite."""
     path = Path(path)
     times, values = [], []

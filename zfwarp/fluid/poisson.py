@@ -18,7 +18,7 @@ reached is a SolverError there.
 Preconditioners: "jacobi" (the diagonal, fused into the three CG kernels) or "multigrid" (one
 V-cycle of ``zfwarp.fluid.multigrid`` an iteration: 14-16 iterations for a cold solve of the coarse
 or fine scene instead of 362 and 735, each iteration 2 x levels + 2 launches instead of 3 and about
-19 fine-grid array passes instead of 11; docs/performance.md entry 11).
+19 fine-grid array passes instead of 11; docs/performance.md, the multigrid preconditioner).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ FLOAT32_RTOL_FLOOR = 1e-6
 # Cells each CUDA thread of the CG kernels handles. Measured on an H100, 104 x 104 x 256 float32
 # (benchmarks/results/2026-12-13-h100-ib): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
 DEFAULT_CELLS_PER_THREAD_CUDA = 8
-# On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md entry 5) every count above 1 was
+# On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md) every count above 1 was
 # faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
 DEFAULT_CELLS_PER_THREAD_CPU = 4
 # Iterations between convergence checks on CUDA. Jacobi needs hundreds, so 10 costs little. A

@@ -105,7 +105,7 @@ def _record_summary(record: SolveRecord) -> dict:
             "line_search_halvings": record.line_search_halvings}
 
 
-def released_residual(built: ValveBuild) -> float:
+def free_edge_residual(built: ValveBuild) -> float:
     """||F||_2 (dyn) of the single-layer open valve once its free edge is let go: what the FSI starts from."""
     mesh, law = built.mesh, built.law
     use = law.has_law
@@ -126,7 +126,7 @@ def summarize(built: ValveBuild, valve: ValveConfig, times: dict) -> dict:
         "mean_stress_circ": mean(est.stress_circ),
         "mean_stress_radial": mean(est.stress_radial),
         "residual_loaded": loaded.final_residual, "residual_open": opened.final_residual,
-        "residual_open_released": released_residual(built),
+        "residual_open_free_edge": free_edge_residual(built),
         "newton_iterations_loaded": loaded.iterations, "newton_iterations_open": opened.iterations,
         "n_points": built.model.n_points, "n_links": built.model.n_links, "n_targets": built.model.n_targets,
         "n_leaflet_points": int((built.model.point_kind == KIND_LEAFLET).sum()),

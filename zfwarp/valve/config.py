@@ -45,7 +45,7 @@ class ValveConfig:
                                          "it defines the material law, so it is converged to round-off", gt=0.0)
     open_tolerance_dyn: float = option(1e-3, doc="the open solve stops when ||F||_2 is below this (dyn), "
                                        "the authors' stop", gt=0.0)
-    max_newton_iterations: int = option(40, doc="Newton iterations allowed in one solve", ge=1)
+    max_newton_iterations: int = option(40, doc="the most Newton iterations of one solve", ge=1)
     max_continuation_cuts: int = option(6, doc="times a failed pressure step may be cut (by 4)", ge=0)
     open_damping: float = option(1e-2, doc="initial weight of the grounding term of the open solve's Newton "
                                  "steps, relative to the mean stiffness (0: plain Newton)", ge=0.0)

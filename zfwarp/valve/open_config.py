@@ -3,7 +3,7 @@
 The authors' route: hold the free edge at a constructed open position, put every column on the
 straight line from its annulus point toward its free-edge point at lambda_r times the cumulative
 radial rest length, solve the equilibrium with the derived law while the pressure steps from a
-fraction of p down to 0, then release the free edge without a further solve.
+fraction of p down to 0, then let the free edge go without a further solve.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def open_guess(cfg: ValveConfig, mesh: LeafletMesh, law: LeafletLaw, x_loaded: n
 
 
 def solve_open(cfg: ValveConfig, mesh: LeafletMesh, law: LeafletLaw, x_loaded: np.ndarray):
-    """Returns the released open configuration and the solve's record."""
+    """Returns the open configuration, free edge let go, and the solve's record."""
     x0 = open_guess(cfg, mesh, law, x_loaded)
     fixed = mesh.fixed | (mesh.jk[:, 1] == mesh.k_max - 1)
     use = law.has_law & ~(fixed[law.links[:, 0]] & fixed[law.links[:, 1]])
