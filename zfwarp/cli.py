@@ -24,6 +24,7 @@ COMMANDS = {
     "sweep": ("zfwarp.sweep", "many scenes as Dask tasks: a table, charts, waveforms"),
     "study": ("zfwarp.study", "accuracy against wall time of a scene's variants, or the largest stable dt"),
     "calibrate": ("zfwarp.calibrate", "the construction parameters that give the paper's free edge and height"),
+    "bundle": ("zfwarp.bundle", "carry a run to another machine: pieces with a manifest of hashes, and back"),
     "surrogate": ("zfwarp.boundary.surrogate", "calibrate the ventricular pressure against a run's time series"),
 }
 
