@@ -48,12 +48,12 @@ def option(default=dataclasses.MISSING, doc: str = "", *, gt=None, ge=None, lt=N
     return dataclasses.field(default=default, metadata=meta)
 
 
-def _type_name(tp) -> str:
+def type_name(tp) -> str:
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
-        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+        return " or ".join(type_name(a) for a in typing.get_args(tp))
     if origin is tuple:
-        return "a list of " + _type_name(typing.get_args(tp)[0])
+        return "a list of " + type_name(typing.get_args(tp)[0])
     if dataclasses.is_dataclass(tp):
         return "a table"
     if tp is type(None):
@@ -73,10 +73,10 @@ def _convert(value, tp, where: str, file: str, section: str):
                 return _convert(value, arg, where, file, section)
             except ConfigError:
                 pass
-        raise ConfigError(f"{where} = {value!r}: expected {_type_name(tp)}")
+        raise ConfigError(f"{where} = {value!r}: expected {type_name(tp)}")
     if origin is tuple:
         if not isinstance(value, list):
-            raise ConfigError(f"{where} = {value!r}: expected {_type_name(tp)}")
+            raise ConfigError(f"{where} = {value!r}: expected {type_name(tp)}")
         item = typing.get_args(tp)[0]
         return tuple(_convert(v, item, f"{where}[{n}]", file, section) for n, v in enumerate(value))
     if dataclasses.is_dataclass(tp):
