@@ -19,6 +19,9 @@ IB_4 = 0
 IB_5 = 1
 BSPLINE_3 = 2
 KERNEL_NAMES = {"IB_4": IB_4, "IB_5": IB_5, "BSPLINE_3": BSPLINE_3}
+# link laws (the codes of a structure model's link_law; zfwarp.ib checks that the two agree)
+LAW_EXPONENTIAL = wp.constant(0)
+LAW_LINEAR = wp.constant(1)
 SUPPORT = {IB_4: 4, IB_5: 5, BSPLINE_3: 4}
 
 
@@ -581,8 +584,8 @@ def link_forces(
 ):
     """Tension along each link on both ends (equal and opposite); one thread per link.
 
-    law 0 (exponential): T = kappa (exp(eta (L/R - 1)) - 1) for L > R, else 0.
-    law 1 (linear):      T = kappa (L/R - 1).
+    LAW_EXPONENTIAL: T = kappa (exp(eta (L/R - 1)) - 1) for L > R, else 0.
+    LAW_LINEAR:      T = kappa (L/R - 1).
     """
     e = wp.tid()
     a = ends[e][0]
@@ -592,7 +595,7 @@ def link_forces(
     one = type(length)(1.0)
     strain = length / rest_length[e] - one
     tension = kappa[e] * strain
-    if law[e] == 0:
+    if law[e] == LAW_EXPONENTIAL:
         tension = type(length)(0.0)
         if strain > type(length)(0.0):
             tension = kappa[e] * (wp.exp(eta[e] * strain) - one)

@@ -24,6 +24,7 @@ COMMANDS = {
     "sweep": ("zfwarp.sweep", "many scenes as Dask tasks: a table, charts, waveforms"),
     "study": ("zfwarp.study", "accuracy against wall time of a scene's variants, or the largest stable dt"),
     "calibrate": ("zfwarp.calibrate", "the construction parameters that give the paper's free edge and height"),
+    "export-ibamr": ("zfwarp.export_ibamr", "a structure as IBAMR's .vertex, .spring and .target files"),
     "bundle": ("zfwarp.bundle", "carry a run to another machine: pieces with a manifest of hashes, and back"),
     "surrogate": ("zfwarp.boundary.surrogate", "calibrate the ventricular pressure against a run's time series"),
 }
@@ -69,3 +70,7 @@ def main(argv=None) -> None:
         sys.exit(2)
     module = importlib.import_module(COMMANDS[argv[0]][0])
     run(module.main, f"zfwarp {argv[0]}", argv[1:])
+
+
+if __name__ == "__main__":
+    main()

@@ -20,8 +20,10 @@ from .errors import ConfigError
 from .fluid.solver import FluidSolver
 from .grid import Grid
 from .kernels import ib as ibk
+from .valve.model import LAW_EXPONENTIAL, LAW_LINEAR  # the structure format's codes, re-exported
 
-LAW_EXPONENTIAL, LAW_LINEAR = 0, 1
+if (LAW_EXPONENTIAL, LAW_LINEAR) != (ibk.LAW_EXPONENTIAL, ibk.LAW_LINEAR):
+    raise ImportError("the link-law codes of zfwarp.valve.model and zfwarp.kernels.ib differ")
 
 
 @dataclass(frozen=True)
