@@ -25,6 +25,7 @@ _API = {
     "FSIModel": "zfwarp.timestepping",
     "Simulation": "zfwarp.timestepping",
     "Callback": "zfwarp.timestepping",
+    "Writer": "zfwarp.timestepping",
     "IterationInterval": "zfwarp.timestepping",
     "TimeInterval": "zfwarp.timestepping",
     "WallTimeInterval": "zfwarp.timestepping",

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..timestepping.callbacks import Writer
 from ..timestepping.schedules import IterationInterval
 from ..units import dyn_cm2_to_mmhg
 from ..valve.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
@@ -40,7 +41,7 @@ def scene_cadences(model, steps: int) -> dict[str, int]:
             "checkpoint": out.checkpoint_every_steps or every(0.0, cycle and cycle / 16, 10000)}
 
 
-class TimeSeriesRecorder:
+class TimeSeriesRecorder(Writer):
     """A row of COLUMNS every ``schedule``: the step's pressures, fluxes and CG iterations, the speed
     at the stability check and the leaflets' kinetic energy."""
 
@@ -81,7 +82,7 @@ class TimeSeriesRecorder:
         self.series.close()
 
 
-class StructureRecorder:
+class StructureRecorder(Writer):
     """The leaflet points' positions every ``schedule`` (structure.h5), for a valve."""
 
     def __init__(self, model, path: Path, schedule, attrs: dict, resume_after_s: float | None = None):
@@ -100,7 +101,7 @@ class StructureRecorder:
         self.snapshots.close()
 
 
-class FieldRecorder:
+class FieldRecorder(Writer):
     """The fluid's velocity and pressure and all points every ``schedule`` from ``from_s`` on
     (fields.h5, float32)."""
 

@@ -28,3 +28,24 @@ class Callback:
 
     def __repr__(self) -> str:
         return f"Callback({self.name}, {self.schedule!r})"
+
+
+class Writer:
+    """What the run loop expects of a writer: a ``schedule`` and ``__call__(sim)``, plus ``state()``
+    (numbers a checkpoint keeps to resume it), ``flush()`` (before a checkpoint) and
+    ``close(stopped)`` (at the end; ``stopped`` says how the run ended, None if it finished), which
+    do nothing unless a writer needs them."""
+
+    schedule = None
+
+    def __call__(self, sim) -> None:
+        raise NotImplementedError
+
+    def state(self) -> dict:
+        return {}
+
+    def flush(self) -> None:
+        pass
+
+    def close(self, stopped: str | None = None) -> None:
+        pass

@@ -37,9 +37,9 @@ class WallTimeLimit(Interrupted):
 class Simulation:
     """Steps ``model`` (a ``FSIModel``) until ``stop_step`` or ``stop_time_s``.
 
-    ``writers`` and ``callbacks``: objects with a ``schedule`` and ``__call__(sim)``, run in the
-    order given; writers may also have ``flush()``, ``close(stopped)`` and ``state()`` (numbers a
-    checkpoint keeps). ``checkpointer``: an ``output.writers.CheckpointWriter``, or None for no
+    ``writers`` (``callbacks.Writer``s) and ``callbacks`` (``Callback``s): each has a ``schedule``
+    and ``__call__(sim)``, run in the order given; a writer also has ``state()``, ``flush()`` and
+    ``close(stopped)``. ``checkpointer``: an ``output.writers.CheckpointWriter``, or None for no
     checkpoints. ``stability``: a StabilityMonitor (default: the scene's [stability]); ``out``: where
     a failed run writes ``last_good_state.h5`` (None: nowhere). ``progress``: an object with
     ``update(sim, steps)`` and ``close()``, or None. ``wall_time_limit_s``: stop with a checkpoint
@@ -137,8 +137,7 @@ class Simulation:
             if self.progress is not None:
                 self.progress.close()
             for writer in self.writers:
-                if hasattr(writer, "close"):
-                    writer.close(stopped)
+                writer.close(stopped)
 
     def _after_step(self, n: int) -> None:
         """What is due after step ``n`` (the loop stops there whenever anything is)."""
@@ -152,10 +151,8 @@ class Simulation:
         """What a checkpoint keeps of the writers (their files hold the rest; flushed first)."""
         state = {}
         for writer in self.writers:
-            if hasattr(writer, "flush"):
-                writer.flush()
-            if hasattr(writer, "state"):
-                state.update(writer.state())
+            writer.flush()
+            state.update(writer.state())
         return state
 
 
