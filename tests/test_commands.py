@@ -224,3 +224,21 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     bad.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "junk.h5")))
     result = run_module("zfwarp.simulate", "--config", str(bad), "--out", str(tmp_path / "run3"), "--no-progress")
     assert result.returncode == 2 and "not a zfwarp structure model" in result.stderr
+
+
+def test_the_capsule_example_relaxes_toward_a_sphere_at_constant_volume(tmp_path):
+    """examples/capsule_in_box.py for 100 steps: the membrane stretched to an aspect ratio of
+    1.3^1.5 = 1.48 relaxes (falls below it) and the enclosed volume stays within 1e-3."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "examples" / "capsule_in_box.py"
+    result = subprocess.run([sys.executable, str(script), "100"], capture_output=True, text=True, timeout=300,
+                            cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    rows = [line.split() for line in result.stdout.splitlines() if line.startswith("step")]
+    assert [int(r[1]) for r in rows] == [50, 100]
+    aspect = [float(r[4]) for r in rows]
+    assert aspect[1] < aspect[0] < 1.3 ** 1.5
+    assert all(abs(float(r[6])) < 1e-3 for r in rows)

@@ -21,6 +21,7 @@ __version__ = "0.1.0"
 
 _API = {
     "load_scene": "zfwarp.scene",
+    "scene_from_dict": "zfwarp.scene",
     "Scene": "zfwarp.scene",
     "FSIModel": "zfwarp.timestepping",
     "Simulation": "zfwarp.timestepping",

@@ -20,7 +20,6 @@ that scene's grid, lumens, solid cells and rtol (e.g. configs/zebrafish.toml, th
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 import platform
@@ -32,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .cli import run
+from .cli import command_parser, run
 from .errors import ConfigError
 from .output import prepare_output_file, write_json
 from .timestepping import FSIModel, scene_structure
@@ -42,7 +41,7 @@ CPU_CELLS = (32, 32, 64)
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp bench", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp bench", __doc__, "zfwarp bench --only step --scene zebrafish_small")
     parser.add_argument("--device", default="auto",
                         help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--cells", help="grid as NX,NY,NZ (default 104,104,256 on CUDA, 32,32,64 on the CPU)")

@@ -1,6 +1,6 @@
-"""``python -m zfwarp.build_valve``: build the valve and its test chamber from a scene.
+"""``zfwarp build-valve``: build the valve and its test chamber from a scene (design-based elasticity).
 
-    python -m zfwarp.build_valve [--config FILE] [--out DIR] [--overwrite]
+    zfwarp build-valve [--scene NAME|FILE] [--out DIR] [--overwrite]
 
 Design-based elasticity (docs/valve.md): the loaded valve, its derived material law, the open
 p = 0 configuration, layers and the tube. Writes DIR/model.h5 (the structure the FSI reads),
@@ -11,7 +11,6 @@ directory first and moved into place only when the whole build has succeeded.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib.util
 import shutil
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import run
+from .cli import command_parser, run
 from .config import as_dict
 from .errors import ConfigError, OutputError
 from .output import error_reason, make_directory, output_error, write_json
@@ -31,8 +30,7 @@ DEFAULT_SCENE = "zebrafish"
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp build-valve", description="Build the valve and its test chamber from a scene "
-                                     "(design-based elasticity; see docs/valve.md).")
+    parser = command_parser("zfwarp build-valve", __doc__, "zfwarp build-valve --scene zebrafish --out valve384")
     parser.add_argument("--scene", "--config", dest="scene", default=DEFAULT_SCENE,
                         help="a scene file with a [valve] block, or a shipped scene's name (default zebrafish)")
     parser.add_argument("--out", type=Path, help="output directory (default: a new runs/valve-<scene>-<date>-<time>)")

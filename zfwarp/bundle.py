@@ -11,17 +11,14 @@ Exit codes: 0 done, 2 bad input (a missing, cut-short or foreign piece: nothing 
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 from .output.bundle import pack_run, unpack_run
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="zfwarp bundle", description=__doc__.splitlines()[0],
-                                     epilog="example: zfwarp bundle pack runs/fine bundle --piece-mb 16",
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = command_parser("zfwarp bundle", __doc__, "zfwarp bundle pack runs/fine bundle --piece-mb 16")
     verbs = parser.add_subparsers(dest="verb", required=True)
     pack = verbs.add_parser("pack", help="pack a run directory into pieces and a manifest")
     pack.add_argument("run_dir", type=Path)

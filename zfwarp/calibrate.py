@@ -16,7 +16,6 @@ DIR/calibration.png (the path) and DIR/points/ (every evaluation's scene and res
 
 from __future__ import annotations
 
-import argparse
 import functools
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .build_valve import DEFAULT_SCENE
-from .cli import run
+from .cli import command_parser, run
 from .cluster import add_arguments, client_for
 from .errors import ConfigError, ZfwarpError
 from .output import prepare_output_dir, write_json
@@ -45,7 +44,7 @@ def _floats(text: str, flag: str) -> list[float]:
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp calibrate", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp calibrate", __doc__, "zfwarp calibrate --start 4.1e5,1.4e4")
     parser.add_argument("--scene", "--config", dest="scene", default=DEFAULT_SCENE,
                         help="base scene: a file or a shipped scene's name (default zebrafish)")
     parser.add_argument("--parameters", default="valve.alpha_dyn,valve.beta_dyn",

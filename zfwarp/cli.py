@@ -7,7 +7,9 @@ full, no permission); 75 a run stopped at its wall-time limit after writing a ch
 stopped by SIGINT (Ctrl-C) / SIGTERM after writing a checkpoint.
 """
 
+import argparse
 import importlib
+import re
 import sys
 
 from . import __version__
@@ -35,6 +37,15 @@ EXIT_CODES = ("exit codes: 0 done, 1 a failed solve or check, 2 bad input, 3 uns
 USAGE = "\n".join(["usage: zfwarp <command> [options]   (zfwarp <command> --help for its options)", "",
                    "commands:", *(f"  {name:<12} {what}" for name, (_, what) in COMMANDS.items()), "",
                    "example: zfwarp simulate --scene zebrafish_small --device auto", EXIT_CODES])
+
+
+def command_parser(prog: str, doc: str, example: str) -> argparse.ArgumentParser:
+    """A command's parser: its docstring's first line as the description (without the leading
+    ``command``: and backticks), an example and the exit codes after the options."""
+    first = re.sub(r"^``[^`]*``:\s*", "", doc.strip().splitlines()[0]).replace("``", "").replace("`", "")
+    return argparse.ArgumentParser(prog=prog, description=first[:1].upper() + first[1:],
+                                   epilog=f"example:\n  {example}\n\n{EXIT_CODES}",
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def run(main, prog: str, argv=None) -> None:

@@ -11,10 +11,9 @@ formats and the spring functions are in docs/ib.md. Existing files are replaced 
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 from .errors import ConfigError
 from .output.export import structure_model_of
 from .output.ibamr import write_ibamr
@@ -38,8 +37,7 @@ def _structure(source: str):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="zfwarp export-ibamr", description=__doc__.splitlines()[0],
-                                     epilog="example: zfwarp export-ibamr zebrafish_small --out ibamr")
+    parser = command_parser("zfwarp export-ibamr", __doc__, "zfwarp export-ibamr zebrafish_small --out ibamr")
     parser.add_argument("source", help="a run directory, a structure model (.h5), or a scene (file or shipped name)")
     parser.add_argument("--out", type=Path, default=Path("ibamr"), help="output directory (default ibamr)")
     parser.add_argument("--name", default="structure", help="the files' base name (default structure)")

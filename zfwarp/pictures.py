@@ -1,4 +1,4 @@
-"""``python -m zfwarp.pictures RUN_DIR [--out DIR]``: the paper's figures as PNGs from a run directory.
+"""``zfwarp pictures RUN_DIR [--out DIR]``: the paper's figures as PNGs from a run directory.
 
 Reads RUN_DIR/timeseries.h5, RUN_DIR/summary.json and the ParaView series under RUN_DIR/vtk/ (made
 first from RUN_DIR/fields.h5 when the run left none, e.g. on a machine without pyvista) and
@@ -8,15 +8,13 @@ streamlines_peak_systole.png, mechanics_systole.png and mechanics_diastole.png (
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="zfwarp pictures",
-                                     description="PNG pictures of a valve run, like the paper's figures.")
+    parser = command_parser("zfwarp pictures", __doc__, "zfwarp pictures runs/small --out figures")
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--out", type=Path, help="where the PNGs go (default RUN_DIR/pictures)")
     args = parser.parse_args(argv)

@@ -9,13 +9,12 @@ run made elsewhere (a GPU machine) is reported here.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from .cli import run
+from .cli import command_parser, run
 from .errors import ConfigError
 
 
@@ -56,7 +55,7 @@ def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="zfwarp report", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp report", __doc__, "zfwarp report runs/small")
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--cycle", type=int, default=-1, help="cycle to report, from 0 (default: the last complete)")
     args = parser.parse_args(argv)

@@ -100,6 +100,11 @@ def scene_table(path: str | Path) -> dict:
     return table
 
 
+def scene_from_dict(table: dict, where: str = "<scene>") -> Scene:
+    """A scene from a table of the file's shape (a script's own scene); checked as a file is."""
+    return parse_section(Scene, table, where)
+
+
 def load_scene(scene: str | Path) -> Scene:
     """Parse a scene file, or a shipped scene by its name; any problem is a one-line ConfigError
     naming the file and the key."""

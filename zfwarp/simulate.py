@@ -17,10 +17,9 @@ limit with 75; --resume continues a stopped or killed run from its newest valid 
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 from .device import resolve_device
 from .errors import ConfigError
 from .output import prepare_output_dir, write_json
@@ -37,7 +36,7 @@ from .valve.model import save_h5
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp simulate", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp simulate", __doc__, "zfwarp simulate --scene zebrafish_small --device cpu --out runs/small")
     parser.add_argument("--scene", "--config", dest="scene", default="zebrafish_small",
                         help="a scene file, or a shipped scene's name (default zebrafish_small)")
     parser.add_argument("--device", default="auto",

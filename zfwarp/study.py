@@ -15,7 +15,6 @@ Exit code 0 when every run completed or stopped unstable (a result), 1 when a ru
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -23,14 +22,14 @@ import shutil
 import time
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 from .cluster import add_arguments, as_completed, client_for
 from .errors import ConfigError
 from .study_spec import RESULTS_FILE, load_study, stored_rows
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp study", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp study", __doc__, "zfwarp study STUDY.toml --out study --serial")
     parser.add_argument("study", type=Path, help="study file (TOML; see docs/accuracy.md)")
     parser.add_argument("--out", type=Path, help="output directory (default runs/study-<study file name>)")
     parser.add_argument("--add-run", action="append", default=[], metavar="[LABEL=]DIR",

@@ -12,13 +12,12 @@ Exit code 0 when every point succeeded, 1 when some failed, 2 for bad input.
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 import time
 from pathlib import Path
 
-from .cli import run
+from .cli import command_parser, run
 from .cluster import add_arguments, as_completed, check_resources, client_for
 from .errors import ConfigError
 from .output import write_json
@@ -30,7 +29,7 @@ MARKER = "sweep.json"
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp sweep", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp sweep", __doc__, "zfwarp sweep configs/sweeps/alpha_beta.toml --out sweep --workers 2")
     parser.add_argument("sweep", type=Path, help="sweep file (TOML; see docs/sweeps.md)")
     parser.add_argument("--out", type=Path, help="output directory (default runs/sweep-<sweep file name>; "
                         "running again into it skips the points already done)")

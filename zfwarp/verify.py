@@ -8,20 +8,19 @@ Exit code 0 when every row passed, 1 when one failed, 2 for bad arguments.
 
 from __future__ import annotations
 
-import argparse
 import platform
 import sys
 import time
 from pathlib import Path
 
 from . import __version__
-from .cli import run
+from .cli import command_parser, run
 from .errors import ConfigError
 from .output import prepare_output_file, write_json
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog="zfwarp verify", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp verify", __doc__, "zfwarp verify --device cpu --quick")
     parser.add_argument("--device", default="auto",
                         help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--precision", default="float64,float32", help="comma-separated list (default both)")

@@ -37,7 +37,6 @@ p_sys, t_relax and t_peak move until the worst relative miss of the eight flow a
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 from pathlib import Path
@@ -45,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import PAPER_VALUES, cycle_metrics
-from ..cli import run
+from ..cli import command_parser, run
 from ..errors import ConfigError
 from ..units import DYN_CM2_PER_MMHG
 from . import reconstruction
@@ -244,7 +243,7 @@ def header_lines(law: ValveLaw, source: str, cycle: int, prm, moved, numbers: di
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="zfwarp surrogate", description=__doc__.splitlines()[0])
+    parser = command_parser("zfwarp surrogate", __doc__, "zfwarp surrogate runs/coarse/timeseries.h5 --out curve.csv")
     parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (the cycle of --cycle is fitted)")
     parser.add_argument("--cycle-s", type=float, default=reconstruction.SHIPPED.cycle_s)
     parser.add_argument("--cycle", type=int, choices=(1, 2), default=1,
