@@ -3,7 +3,8 @@ every column of their time series (a restructuring of the host code must leave b
 
     python benchmarks/same_bits.py RUN_A RUN_B
 
-Prints one line a dataset or column (equal, or the largest difference) and exits 1 if any differs.
+Prints one line a dataset or column (equal bits; equal values where one version stores a count as
+an integer and the other as a float; or the largest difference) and exits 1 if any differs.
 """
 
 from __future__ import annotations
@@ -37,8 +38,13 @@ def compare(a: dict, b: dict, label: str) -> int:
             continue
         x, y = a[name], b[name]
         same = x.shape == y.shape and x.dtype == y.dtype and x.tobytes() == y.tobytes()
+        # a count stored as an integer by one version and as a float by the other: the same numbers
+        retyped = (not same and x.shape == y.shape and "i" in (x.dtype.kind, y.dtype.kind)
+                   and np.array_equal(x.astype(np.float64), y.astype(np.float64)))
         if same:
             print(f"{label} {name}: equal bits {x.dtype} {x.shape}")
+        elif retyped:
+            print(f"{label} {name}: equal values, {x.dtype} against {y.dtype} {x.shape}")
         else:
             gap = (float(np.max(np.abs(x.astype(float) - y.astype(float)))) if x.shape == y.shape else "shape")
             print(f"{label} {name}: DIFFERS ({gap})")
