@@ -2,6 +2,7 @@
 window metrics, the dominance flag, the bisection on fake runners, the table and charts from run
 directories made by hand, and the one-line errors for bad study files."""
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -232,3 +233,30 @@ def test_also_with_unreadable_results_is_one_line(tmp_path, capsys):
         run(study.main, "python -m zfwarp.study", [str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err.strip().splitlines()
     assert stop.value.code == 2 and len(err) == 1 and "'broken' holds no stability study's results" in err[0], err
+
+
+@pytest.mark.parametrize("device, asked", [("cuda", {"GPU": 1}), ("cpu", None)])
+def test_a_studys_runs_ask_for_a_gpu_each_when_they_run_on_cuda(tmp_path, monkeypatch, device, asked):
+    """Under ``--gpus N`` every run holds one GPU resource, so two runs never share a GPU; the
+    accuracy runs and the stability searches alike (the runs themselves are stubbed out)."""
+    from zfwarp import study_runs
+    from zfwarp.cluster import SerialClient
+
+    class Recording(SerialClient):
+        def __init__(self):
+            self.asked = []
+
+        def submit(self, fn, *args, **kwargs):
+            self.asked.append(kwargs.get("resources"))
+            return super().submit(fn, *args, **kwargs)
+
+    monkeypatch.setattr(study_runs, "run_simulate", lambda *a: {"status": "ok"})
+    monkeypatch.setattr(study_runs, "bisect_point", lambda *a: {"status": "ok", "label": a[1]})
+    accuracy = dataclasses.replace(load_study(_study_file(tmp_path)), device=device)
+    client = Recording()
+    study.run_variants(accuracy, tmp_path / "acc", client)
+    path = tmp_path / "st.toml"
+    path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\ndevice = "{device}"\n[set]\n'
+                    '"inlet.phase_offset_s" = 0.12\n[dt]\nlow_s = 4e-6\nhigh_s = 1.6e-5\n[[points]]\nvalue = 1.0\n')
+    study.run_stability(load_study(path), tmp_path / "st", client)
+    assert client.asked == [asked] * 3  # two accuracy variants, one stability point

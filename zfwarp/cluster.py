@@ -129,6 +129,12 @@ def client_for(args):
         yield client, kind
 
 
+def device_resources(device: str) -> dict:
+    """What a task that runs on ``device`` asks of its worker: one GPU for CUDA (so that two runs never
+    share one under ``--gpus N``), nothing for the CPU."""
+    return {"GPU": 1} if device.startswith("cuda") else {}
+
+
 def check_resources(client, resources: dict) -> None:
     """Tasks that ask for a resource no worker offers would wait forever: say so instead (in-process
     tasks take what the process has)."""

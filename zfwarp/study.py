@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from .cli import command_parser, run
-from .cluster import add_arguments, as_completed, client_for
+from .cluster import add_arguments, as_completed, check_resources, client_for, device_resources
 from .errors import ConfigError
 from .study_spec import RESULTS_FILE, load_study, stored_rows
 
@@ -82,7 +82,8 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
             records[v.label] = earlier or {"status": "not run", "error": "not run (--chart-only)"}
             continue
         futures[client.submit(run_simulate, tomli_w.dumps(v.point.table), v.point.hash, str(point_dir),
-                              study.device, key=f"study-{v.label}-{time.time_ns()}", pure=False)] = v.label
+                              study.device, key=f"study-{v.label}-{time.time_ns()}", pure=False,
+                              resources=device_resources(study.device) or None)] = v.label
     if futures:
         for future in as_completed(futures):
             label = futures[future]
@@ -255,6 +256,7 @@ def _accuracy(study, out: Path, args) -> int:
     else:
         with client_for(args) as (client, where):
             print(f"on {where}", flush=True)
+            check_resources(client, device_resources(study.device))
             records = run_variants(study, out, client)
     rows = accuracy_table(study, out, records)
     _write_csv(out / "study.csv", rows)
@@ -299,7 +301,8 @@ def run_stability(study, out: Path, client, chart_only: bool = False) -> list[di
             results[p.label] = {"status": "not run", "label": p.label, "stable_s": None, "unstable_s": None}
         else:
             futures[client.submit(bisect_point, p.table, p.label, search, str(point_dir), study.device,
-                                  key=f"stability-{p.label}-{time.time_ns()}", pure=False)] = p
+                                  key=f"stability-{p.label}-{time.time_ns()}", pure=False,
+                                  resources=device_resources(study.device) or None)] = p
     if futures:
         for future in as_completed(futures):
             p = futures[future]
@@ -421,6 +424,7 @@ def _stability(study, out: Path, args) -> int:
     else:
         with client_for(args) as (client, where):
             print(f"on {where}", flush=True)
+            check_resources(client, device_resources(study.device))
             rows = run_stability(study, out, client)
     _write_csv(out / "stability.csv", rows)
     (out / RESULTS_FILE).write_text(json.dumps({"kind": "stability", "study_file": study.source,

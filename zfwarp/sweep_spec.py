@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cluster import device_resources
 from .config import ConfigError, option, parse_section, read_toml
 from .scene import Scene, load_scene, scene_table
 
@@ -245,6 +246,6 @@ def _resources(table: dict, options: SweepOptions, path: Path) -> dict:
     for name, amount in table.items():
         if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount <= 0:
             raise ConfigError(f"{path} [resources] {name} = {amount!r}: expected a number > 0")
-    if not table and options.command == "simulate" and options.device.startswith("cuda"):
-        return {"GPU": 1}
+    if not table and options.command == "simulate":
+        return device_resources(options.device)
     return dict(table)
