@@ -39,7 +39,7 @@ class Simulation:
 
     ``writers`` (``callbacks.Writer``s) and ``callbacks`` (``Callback``s): each has a ``schedule``
     and ``__call__(sim)``, run in the order given; a writer also has ``state()``, ``flush()`` and
-    ``close(stopped)``. ``checkpointer``: an ``output.writers.CheckpointWriter``, or None for no
+    ``close(stopped)``. ``checkpointer``: an ``output.writers.Checkpointer``, or None for no
     checkpoints. ``stability``: a StabilityMonitor (default: the scene's [stability]); ``out``: where
     a failed run writes ``last_good_state.h5`` (None: nowhere). ``progress``: an object with
     ``update(sim, steps)`` and ``close()``, or None. ``wall_time_limit_s``: stop with a checkpoint
@@ -91,8 +91,9 @@ class Simulation:
         return min([self.stop_step, *(s for s in stops if s is not None)])
 
     def run(self) -> None:
-        """Step to ``stop_step``; raises InstabilityError (after writing the last good state),
-        Interrupted (SIGINT, SIGTERM, the wall-time limit; after writing a checkpoint) or SolverError."""
+        """Step to ``stop_step``. Raises InstabilityError when the state goes bad or a solve fails
+        (after writing the last good state where ``out`` is given), or Interrupted on SIGINT, SIGTERM
+        or the wall-time limit (after writing a checkpoint where there is a checkpointer)."""
         model = self.model
         self._last_good = LastGoodState(model)  # on the device; read back only if the run fails
         self._last_good.capture(model.step_count, model.time_s)
