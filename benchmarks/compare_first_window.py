@@ -3,8 +3,8 @@ backflow, peak gradient, P_Ao max, the largest speed, and the relative L2 differ
 
     python benchmarks/compare_first_window.py A/timeseries.h5 B/timeseries.h5 [--end-s 0.15] [--forward-end-s 0.12]
 
-(benchmarks/results/2026-12-13-h100-session4: the coarse scene with the tube as solid cells against
-the IB tube.) B is the reference of the L2 difference.
+For example the coarse scene with the tube as solid cells against the IB tube (docs/accuracy.md).
+B is the reference of the L2 difference.
 """
 
 import argparse

@@ -1,4 +1,4 @@
-"""The same steps on two devices agree (issue 6): run a scene for N steps on one device and save its
+"""The same steps on two devices agree: run a scene for N steps on one device and save its
 state; compare two saves.
 
     python benchmarks/cpu_gpu_agreement.py run --config SCENE --device cuda --steps 200 --model MODEL.h5 --out gpu.npz

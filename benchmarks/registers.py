@@ -5,8 +5,7 @@
 Warp writes a module's PTX for the given architecture (``wp.compile_aot_module``, no device needed);
 CUDA's ``ptxas -v`` then reports what each function uses. A kernel's register count bounds how many
 of its threads an SM keeps resident (65,536 registers an SM on sm_90: at 145 a thread, one block of
-256), which is what made the one-kernel momentum predictor slow on the fine grid (docs/performance.md
-entry 17). Needs ``ptxas`` on PATH (a CUDA toolkit); Warp's PTX may declare a newer ``.version``
+256), which is what made the one-kernel momentum predictor slow on the fine grid (docs/performance.md). Needs ``ptxas`` on PATH (a CUDA toolkit); Warp's PTX may declare a newer ``.version``
 than that ptxas reads, so the line is lowered to ``--ptx-version`` (default 9.0).
 """
 

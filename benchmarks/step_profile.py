@@ -1,18 +1,18 @@
 """Where a scene's step spends its time: the device's kernels one by one, the captured graph alone,
-and the step as ``Simulation.step`` runs it (with the host's work and read-backs).
+and the step as ``FSIModel.step`` runs it (with the host's work and read-backs).
 
     python benchmarks/step_profile.py --config configs/zebrafish_coarse_mask.toml --device cuda \
         [--steps 200] [--json FILE]
 
 Numbers a step, after 20 steps from rest:
-- ``step_ms``: ``Simulation.step`` called ``--steps`` times (what the time loop of simulate pays,
+- ``step_ms``: ``FSIModel.step`` called ``--steps`` times (what the time loop of simulate pays,
   less its recording);
 - ``graph_ms``: the step's captured graph replayed ``--steps`` times back to back (the device's
   time for the step; the host only launches);
 - with an outlet block of K > 1 steps, ``block_step_ms`` and ``block_graph_ms``: the same through
-  ``Simulation.advance``, a block one graph, and its graph replayed alone, divided by K, after a
-  first block that captures the graph (``block_capture_ms``, the whole first block; before the
-  twelfth session it was inside ``block_step_ms``, which it raised by its share of the blocks);
+  ``FSIModel.advance``, a block one graph, and its graph replayed alone, divided by K, after a
+  first block that captures the graph (``block_capture_ms``, the whole first block, a cost a run
+  pays once: timed apart so that it does not raise ``block_step_ms``);
 - ``kernels``: every kernel, memset and copy of one launched step, summed by name over ``--steps`` /
   10 steps, from the state the replays above left and one step more (a solve from rest takes fewer
   CG iterations than one in a running flow); ``kernels_launched_step_ms``, those steps' wall time a
