@@ -23,7 +23,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import ConfigError
 from . import make_directory, replacing, write_json
-from .checkpoint import DamagedCheckpoint, list_checkpoints, read_checkpoint
+from .checkpoint import newest_checkpoint
 
 MANIFEST = "manifest.json"
 FORMAT = "zfwarp-run-bundle"
@@ -37,16 +37,6 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _newest_checkpoint(run_dir: Path) -> Path:
-    for _, path in reversed(list_checkpoints(run_dir)):
-        try:
-            read_checkpoint(path)
-            return path
-        except DamagedCheckpoint:
-            continue
-    raise ConfigError(f"{run_dir}: no trustworthy checkpoint_*.h5 to pack (is it a run directory of zfwarp simulate?)")
-
-
 def pack_run(run_dir: str | Path, bundle_dir: str | Path, piece_bytes: int = 16_000_000) -> dict:
     """Pack ``run_dir`` into ``bundle_dir`` (absent or empty); returns the manifest."""
     run_dir, bundle_dir = Path(run_dir), Path(bundle_dir)
@@ -54,7 +44,11 @@ def pack_run(run_dir: str | Path, bundle_dir: str | Path, piece_bytes: int = 16_
         raise ConfigError(f"piece size {piece_bytes} bytes: expected at least 1024")
     if bundle_dir.exists() and any(bundle_dir.iterdir()):
         raise ConfigError(f"{bundle_dir}: already holds files; expected an empty or new directory")
-    checkpoint = _newest_checkpoint(run_dir)
+    newest = newest_checkpoint(run_dir)
+    if newest is None:
+        raise ConfigError(f"{run_dir}: no trustworthy checkpoint_*.h5 to pack (is it a run directory of zfwarp "
+                          "simulate?)")
+    checkpoint = newest.path
     files = [checkpoint] + [run_dir / name for name in RUN_FILES if (run_dir / name).is_file()]
     archive, listed = io.BytesIO(), []
     with tarfile.open(fileobj=archive, mode="w:gz", compresslevel=6) as tar:

@@ -139,15 +139,10 @@ def read_checkpoint(path: Path) -> Checkpoint:
     return Checkpoint(path, step, arrays, scalars, scene_hash, version)
 
 
-def load_latest_checkpoint(directory: Path, scene_hash: str, *, require: bool = False) -> Checkpoint | None:
-    """The newest trustworthy checkpoint in ``directory``, for a resume of the scene ``scene_hash``.
-
-    A damaged one is skipped with a one-line warning on stderr and the one before it is tried. The
-    newest trustworthy one must be of this scene (else ConfigError naming both hashes). No usable
-    checkpoint: None, or with ``require`` a ConfigError saying what was found.
-    """
-    found = list_checkpoints(directory)
-    for step, path in reversed(found):
+def newest_checkpoint(directory: Path) -> Checkpoint | None:
+    """The newest trustworthy checkpoint in ``directory`` (None if none): a damaged one, or one whose
+    step is not its name's, is skipped with a one-line warning on stderr and the one before tried."""
+    for step, path in reversed(list_checkpoints(directory)):
         try:
             checkpoint = read_checkpoint(path)
             if checkpoint.step != step:
@@ -155,6 +150,20 @@ def load_latest_checkpoint(directory: Path, scene_hash: str, *, require: bool = 
         except DamagedCheckpoint as err:
             print(f"zfwarp: warning: {path}: {err}; skipped, trying the one before", file=sys.stderr)
             continue
+        return checkpoint
+    return None
+
+
+def load_latest_checkpoint(directory: Path, scene_hash: str, *, require: bool = False) -> Checkpoint | None:
+    """The newest trustworthy checkpoint in ``directory``, for a resume of the scene ``scene_hash``.
+
+    A damaged one is skipped with a one-line warning on stderr and the one before it is tried. The
+    newest trustworthy one must be of this scene (else ConfigError naming both hashes). No usable
+    checkpoint: None, or with ``require`` a ConfigError saying what was found.
+    """
+    checkpoint = newest_checkpoint(directory)
+    if checkpoint is not None:
+        path = checkpoint.path
         if checkpoint.scene_hash != scene_hash:
             raise ConfigError(f"{path}: a checkpoint of another scene (scene hash {checkpoint.scene_hash}, this "
                               f"scene's is {scene_hash}): resume with the scene that wrote it, or use a new --out")
@@ -163,6 +172,7 @@ def load_latest_checkpoint(directory: Path, scene_hash: str, *, require: bool = 
                   "the resumed run may differ from an uninterrupted one", file=sys.stderr)
         return checkpoint
     if require:
+        found = list_checkpoints(directory)
         what = f"none of its {len(found)} checkpoint files is readable" if found else "no checkpoint_*.h5 files"
         raise ConfigError(f"--resume {directory}: {what}; expected the directory of a run of this scene (it writes "
                           "checkpoints every [output] checkpoint_every_steps)")

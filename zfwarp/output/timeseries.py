@@ -24,6 +24,11 @@ UNITS = (("_ml_s", "ml/s"), ("_cm_s", "cm/s"), ("_mmhg", "mmHg"), ("_dyn_cm2", "
          ("_ul", "ul"), ("_cm", "cm"), ("_s", "s"))
 
 
+def column_dtype(name: str):
+    """int64 for a count, float64 for the rest."""
+    return np.int64 if name in INTEGER_COLUMNS else np.float64
+
+
 def column_units(name: str) -> str:
     """The unit a column's name carries ("1" for a count or a ratio)."""
     return next((unit for suffix, unit in UNITS if name.endswith(suffix)), "1")
@@ -61,7 +66,7 @@ class TimeseriesWriter:
         # created complete (the rows kept by a resume included) beside the old file, then renamed
         with replacing(self.path) as tmp, new_hdf5(tmp) as f:
             for name in self.columns:
-                dtype = np.int64 if name in INTEGER_COLUMNS else np.float64
+                dtype = column_dtype(name)
                 f.create_dataset(name, data=rows.get(name, np.zeros(0, dtype)), maxshape=(None,), chunks=(CHUNK_ROWS,),
                                  dtype=dtype)
             describe_columns(f, self.columns)
@@ -141,6 +146,6 @@ def write_timeseries(path: Path, columns: dict[str, list], attrs: dict) -> None:
     described as the appending writer describes its columns."""
     with replacing(path) as tmp, new_hdf5(tmp) as f:
         for name, values in columns.items():
-            f.create_dataset(name, data=np.asarray(values, dtype=np.int64 if name in INTEGER_COLUMNS else np.float64))
+            f.create_dataset(name, data=np.asarray(values, dtype=column_dtype(name)))
         describe_columns(f, list(columns))
         set_attrs(f, attrs)

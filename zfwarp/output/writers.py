@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..timestepping.callbacks import Writer
-from ..timestepping.schedules import IterationInterval
+from ..timestepping.schedules import IterationInterval, TimeInterval
 from ..units import dyn_cm2_to_mmhg
 from ..valve.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
 from .checkpoint import write_checkpoint
@@ -33,7 +33,7 @@ def scene_cadences(model, steps: int) -> dict[str, int]:
 
     def every(interval_s: float, default_s: float | None, fallback: int) -> int:
         seconds = interval_s or default_s
-        return fallback if not seconds else max(1, int(round(seconds / dt)))
+        return TimeInterval(seconds).bind(dt).steps if seconds else fallback
 
     return {"sample": out.sample_every_steps or every(0.0, cycle and cycle / 2000, max(1, steps // 200)),
             "structure": every(out.structure_every_s, cycle and cycle / 64, max(1, steps // 16)),

@@ -143,7 +143,7 @@ class Simulation:
     def _after_step(self, n: int) -> None:
         """What is due after step ``n`` (the loop stops there whenever anything is)."""
         due = [item for item in (*self.writers, *self.callbacks) if item.schedule.due(n)]
-        if due or self.monitor.due(n) or n == self.stop_step:
+        if due or self.monitor_schedule.due(n) or n == self.stop_step:
             self.check_stability()
         for item in due:
             item(self)
