@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from zfwarp.errors import SolverError
+from zfwarp.config.errors import SolverError
+from zfwarp.config.scene import load_scene
 from zfwarp.output.checkpoint import read_checkpoint
-from zfwarp.scene import load_scene
+from zfwarp.structure.model import load_h5
 from zfwarp.timestepping import FSIModel
-from zfwarp.valve.model import load_h5
 
 
 def main() -> int:

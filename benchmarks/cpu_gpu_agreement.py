@@ -26,10 +26,10 @@ import numpy as np
 
 
 def run(args) -> int:
-    from zfwarp.scene import load_scene
+    from zfwarp.config.scene import load_scene
+    from zfwarp.structure.model import load_h5, save_h5
     from zfwarp.timestepping import FSIModel
     from zfwarp.valve.build import build_valve
-    from zfwarp.valve.model import load_h5, save_h5
 
     scene = load_scene(args.config)
     if args.model.is_file():

@@ -41,9 +41,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from zfwarp.scene import load_scene
-from zfwarp.timestepping import scene_structure
-from zfwarp.timestepping import FSIModel
+from zfwarp.config.scene import load_scene
+from zfwarp.timestepping import FSIModel, scene_structure
 
 
 def wall_ms(fn, count: int, device: str) -> float:

@@ -9,10 +9,10 @@ pressures, and prints the outlet flux approaching the exact series solution.
 import sys
 from pathlib import Path
 
-from zfwarp.device import resolve_device
+from zfwarp.config.device import resolve_device
+from zfwarp.config.scene import load_scene
+from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.scene import load_scene
-from zfwarp.units import ML_PER_UL, mmhg_to_dyn_cm2
 from zfwarp.verification.exact import duct_flow_rate
 
 scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "duct.toml")

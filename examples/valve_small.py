@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import zfwarp
-from zfwarp.units import ML_PER_UL, dyn_cm2_to_mmhg
+from zfwarp.config.units import ML_PER_UL, dyn_cm2_to_mmhg
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "valve_small_run")
 stop_time_s = float(sys.argv[2]) if len(sys.argv) > 2 else 0.32

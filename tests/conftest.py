@@ -3,7 +3,6 @@ import sys
 
 import pytest
 import warp as wp
-
 import zfwarp.kernels  # noqa: F401  (Warp options before any use)
 
 wp.init()

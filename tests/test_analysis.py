@@ -6,11 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from zfwarp.analysis import (PAPER_VALUES, AnalysisError, comparison_table, cycle_metrics, leaflet_mechanics,
-                             mechanics_means)
+from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
+from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
+from zfwarp.analysis.paper import PAPER_VALUES, comparison_table
+from zfwarp.structure.model import DIRECTION_CIRC, DIRECTION_RADIAL, KIND_LEAFLET, LAW_EXPONENTIAL, StructureModel
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import ValveConfig
-from zfwarp.valve.model import (DIRECTION_CIRC, DIRECTION_RADIAL, KIND_LEAFLET, LAW_EXPONENTIAL, StructureModel)
 
 T = 0.32
 # one cycle (tau = t - cycle start): P_V - P_Ao turns positive at S and negative at E; the valve flow is a

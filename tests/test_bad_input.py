@@ -12,9 +12,9 @@ import pytest
 from zfwarp import build_valve, verify
 from zfwarp.boundary.waveform import load_waveform
 from zfwarp.cli import run
-from zfwarp.errors import ConfigError
-from zfwarp.ib import load_body
-from zfwarp.valve.model import StructureModel, save_h5
+from zfwarp.config.errors import ConfigError
+from zfwarp.structure.body import load_body
+from zfwarp.structure.model import StructureModel, save_h5
 
 VALVE = 'name = "small"\n[valve]\nn_circumferential = 24\n'
 
@@ -94,7 +94,7 @@ def test_build_valve_full_disk(tmp_path, capsys, monkeypatch):
     def full(model, path):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr("zfwarp.valve.model.save_h5", full)
+    monkeypatch.setattr("zfwarp.structure.model.save_h5", full)
     code, lines = run_in_process(capsys, build_valve.main, "zfwarp build-valve", *args)
     assert code == 4 and lines == [f"zfwarp build-valve: error: {out / 'model.h5'}: cannot write (No space left "
                                    "on device); the disk is full: free space, then run again"]

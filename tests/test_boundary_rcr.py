@@ -7,11 +7,17 @@ import numpy as np
 import pytest
 
 from zfwarp.boundary.config import OutletConfig
-from zfwarp.boundary.rcr import (PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters,
-                                 format_comparison, paper_comparison)
-from zfwarp.config import parse_section
-from zfwarp.errors import ConfigError
-from zfwarp.units import mmhg_to_dyn_cm2
+from zfwarp.boundary.rcr import (
+    PAPER_INPUTS,
+    RCROutlet,
+    RCRParameters,
+    derive_rcr_parameters,
+    format_comparison,
+    paper_comparison,
+)
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.parse import parse_section
+from zfwarp.config.units import mmhg_to_dyn_cm2
 
 PARAMS = derive_rcr_parameters(**PAPER_INPUTS)
 

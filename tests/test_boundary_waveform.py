@@ -8,11 +8,17 @@ from scipy.integrate import quad
 
 from zfwarp.boundary.config import InletConfig
 from zfwarp.boundary.reconstruction import SHIPPED, TARGETS, csv_text, evaluate, ventricular_shape_mmhg
-from zfwarp.boundary.waveform import (cosine_bump, cosine_bump_transform, load_waveform,
-                                      piecewise_linear_fourier, read_coefficient_file, waveform_from_trace)
-from zfwarp.config import input_path, parse_section
-from zfwarp.errors import ConfigError
-from zfwarp.units import DYN_CM2_PER_MMHG
+from zfwarp.boundary.waveform import (
+    cosine_bump,
+    cosine_bump_transform,
+    load_waveform,
+    piecewise_linear_fourier,
+    read_coefficient_file,
+    waveform_from_trace,
+)
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.parse import input_path, parse_section
+from zfwarp.config.units import DYN_CM2_PER_MMHG
 
 T = 0.32
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from zfwarp.errors import ConfigError
+from zfwarp.config.errors import ConfigError
 from zfwarp.output.bundle import pack_run, unpack_run
 from zfwarp.output.checkpoint import checkpoint_path, read_checkpoint
 from zfwarp.simulate import main as simulate

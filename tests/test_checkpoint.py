@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from zfwarp.errors import ConfigError, Interrupted, OutputError
+from zfwarp.config.errors import ConfigError, Interrupted, OutputError
 from zfwarp.output.checkpoint import checkpoint_path, list_checkpoints, load_latest_checkpoint, write_checkpoint
 from zfwarp.output.signals import StopRequest
 from zfwarp.output.timeseries import TimeseriesWriter

@@ -190,9 +190,9 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     import dataclasses
     from pathlib import Path
 
-    from zfwarp.scene import load_scene
+    from zfwarp.config.scene import load_scene
+    from zfwarp.structure.model import save_h5
     from zfwarp.valve.build import build_valve
-    from zfwarp.valve.model import save_h5
 
     scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml")
     save_h5(build_valve(dataclasses.replace(scene.valve, n_circumferential=48), None).model, tmp_path / "valve.h5")

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zfwarp.config import ConfigError, parse_section
-from zfwarp.scene import Scene, load_scene
+from zfwarp.config.parse import ConfigError, parse_section
+from zfwarp.config.scene import Scene, load_scene
 
 GOOD = """
 name = "t"

@@ -6,9 +6,9 @@ import warp as wp
 
 from zfwarp.fluid.boundary import FluidBoundary, lumen_mask
 from zfwarp.fluid.config import LumenConfig, PressureSolverConfig
+from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.grid import Grid
 from zfwarp.verification.fluid_problems import reference_pressure_matrix
 
 GRID = Grid((6, 7, 9), 2.0e-3, (-6.0e-3, -7.0e-3, 0.0))

@@ -11,17 +11,16 @@ import h5py
 import numpy as np
 import pytest
 import warp as wp
-
 from test_multigrid import _case, _random_rhs, _solver
 from test_resume import SCENE
-from zfwarp.errors import ConfigError, SolverError
+
+from zfwarp.config.errors import ConfigError, SolverError
+from zfwarp.config.scene import load_scene
 from zfwarp.fluid.boundary import cell_flags
+from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.output.checkpoint import checkpoint_path, read_checkpoint
-from zfwarp.grid import Grid
-from zfwarp.scene import load_scene
-from zfwarp.timestepping import scene_structure
-from zfwarp.timestepping import FSIModel
+from zfwarp.timestepping import FSIModel, scene_structure
 
 
 def _pair(tmp_path, text, device="cpu"):

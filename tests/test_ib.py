@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from zfwarp.grid import Grid
-from zfwarp.ib import LAW_EXPONENTIAL, LAW_LINEAR, IBCoupling, IBStructure, LagrangianBody
+from zfwarp.coupling.transfer import IBCoupling
+from zfwarp.fluid.grid import Grid
+from zfwarp.structure.body import IBStructure, LagrangianBody
+from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR
 from zfwarp.verification.ib_problems import phi_values
 
 
@@ -113,8 +115,8 @@ def test_spread_conserves_total_force_and_interpolation_reproduces_constants(dev
 
 
 def test_monitor_stops_a_blown_up_run_with_the_step_time_and_a_smaller_dt():
-    from zfwarp.errors import InstabilityError
-    from zfwarp.stability import StabilityMonitor
+    from zfwarp.config.errors import InstabilityError
+    from zfwarp.timestepping.stability import StabilityMonitor
 
     monitor = StabilityMonitor(max_speed_cm_s=10.0, every=5)
     ok = [wp.full(4, 1.0, dtype=wp.float64), wp.zeros(4, dtype=wp.float64)]
@@ -134,7 +136,7 @@ def coarse_valve():
     import dataclasses
     from pathlib import Path
 
-    from zfwarp.scene import load_scene
+    from zfwarp.config.scene import load_scene
     from zfwarp.valve.build import build_valve
 
     scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "zebrafish.toml")

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from zfwarp.config import ConfigError, parse_section
-from zfwarp.grid import Grid
-from zfwarp.ib import IBConfig, IBCoupling
+from zfwarp.config.parse import ConfigError, parse_section
+from zfwarp.coupling.config import IBConfig
+from zfwarp.coupling.transfer import IBCoupling
+from zfwarp.fluid.grid import Grid
 
 # odd sizes, so that a mix-up of the axes' bin counts or face shapes shows
 GRID = Grid((9, 7, 11), 1.0e-3, (-4.5e-3, -3.5e-3, 0.0))

@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from zfwarp.errors import ConfigError
-from zfwarp.ib import LAW_EXPONENTIAL, LAW_LINEAR, LagrangianBody
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.scene import load_scene
 from zfwarp.output.ibamr import read_ibamr, write_ibamr
-from zfwarp.scene import load_scene
+from zfwarp.structure.body import LagrangianBody
+from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR
 from zfwarp.timestepping import scene_structure
 
 

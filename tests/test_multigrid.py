@@ -11,8 +11,8 @@ import warp as wp
 
 from zfwarp.fluid import multigrid
 from zfwarp.fluid.boundary import cell_flags
+from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
-from zfwarp.grid import Grid
 
 H_CM = 1.0e-3
 

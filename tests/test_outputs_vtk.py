@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from zfwarp.analysis import leaflet_mechanics
-from zfwarp.grid import Grid
+from zfwarp.analysis.mechanics import leaflet_mechanics
+from zfwarp.fluid.grid import Grid
 from zfwarp.output.vtk import VTKSeries, fluid_image, read_pvd, structure_polydata
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import ValveConfig

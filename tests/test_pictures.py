@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import zfwarp.output.pictures as pictures
-from zfwarp.analysis import cycle_metrics
-from zfwarp.grid import Grid
-from zfwarp.output.timeseries import write_timeseries
+from zfwarp.analysis.cycle import cycle_metrics
+from zfwarp.fluid.grid import Grid
 from zfwarp.output.pictures import PICTURES_3D, make_pictures
+from zfwarp.output.timeseries import write_timeseries
 from zfwarp.output.vtk import VTKSeries, fluid_image, structure_polydata
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import ValveConfig

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_stability import _ring_simulation
 
 import zfwarp
-from zfwarp.errors import Interrupted
+from zfwarp.config.errors import Interrupted
 from zfwarp.timestepping import Callback, IterationInterval, Simulation, TimeInterval, WallTimeInterval
 from zfwarp.timestepping.simulation import WallTimeLimit
-from test_stability import _ring_simulation
 
 
 def test_schedules_say_when_they_are_due_and_when_next():

@@ -9,7 +9,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from zfwarp.config import read_toml, shipped_dir
+from zfwarp.config.parse import read_toml, shipped_dir
 from zfwarp.scene_docs import DOCS, reference, schema
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from zfwarp.scene import load_scene
+from zfwarp.config.scene import load_scene
 from zfwarp.timestepping import FSIModel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -138,7 +138,7 @@ def test_damping_that_follows_the_tube_leaves_the_inlet_extender_open():
     at the inlet) and damped at the annulus."""
     from zfwarp.fluid.boundary import FluidBoundary
     from zfwarp.fluid.config import BoundaryConfig, DampingConfig
-    from zfwarp.grid import Grid
+    from zfwarp.fluid.grid import Grid
     from zfwarp.timestepping.model import tube_profile
 
     scene = load_scene(ROOT / "configs" / "zebrafish.toml")
@@ -226,8 +226,7 @@ def test_leaflet_tissue_volume_is_the_area_of_layer_ones_grid_times_the_thicknes
     not count): area 3 x 4 cells of 6 um^2 = 72 um^2."""
     from types import SimpleNamespace
 
-    from zfwarp.valve.model import leaflet_tissue_volume_cm3
-    from zfwarp.valve.model import KIND_LEAFLET, KIND_TUBE
+    from zfwarp.structure.model import KIND_LEAFLET, KIND_TUBE, leaflet_tissue_volume_cm3
 
     j, k = np.meshgrid(np.arange(4), np.arange(5), indexing="ij")
     jk = np.stack([j.ravel(), k.ravel()], axis=1)

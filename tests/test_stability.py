@@ -5,10 +5,10 @@ import h5py
 import numpy as np
 import pytest
 import warp as wp
-
-from zfwarp.errors import InstabilityError
 from zfwarp.kernels import arrays as k
-from zfwarp.stability import DeviceReduction, LastGoodState, StabilityMonitor
+
+from zfwarp.config.errors import InstabilityError
+from zfwarp.timestepping.stability import DeviceReduction, LastGoodState, StabilityMonitor
 
 
 def _random_field(rng, shape, dtype):
@@ -135,8 +135,9 @@ def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atom
                      fields_every_s=1.0):
     """A stretched ring of 60 linked points that pulls the fluid (the CG's rtol by default 1e-10 in
     float64, 1e-5 in float32)."""
-    from zfwarp.ib import LAW_LINEAR, LagrangianBody
-    from zfwarp.scene import load_scene
+    from zfwarp.config.scene import load_scene
+    from zfwarp.structure.body import LagrangianBody
+    from zfwarp.structure.model import LAW_LINEAR
     from zfwarp.timestepping import FSIModel
 
     n = 60

@@ -13,9 +13,9 @@ import pytest
 
 from zfwarp import study
 from zfwarp.cli import run
-from zfwarp.study_measure import device_class, dominated, largest_stable_dt, relative_l2, window_metrics
-from zfwarp.study_spec import load_study
-from zfwarp.units import ML_PER_NL, ML_PER_UL
+from zfwarp.config.units import ML_PER_NL, ML_PER_UL
+from zfwarp.studies.study_measure import device_class, dominated, largest_stable_dt, relative_l2, window_metrics
+from zfwarp.studies.study_spec import load_study
 
 SCENE = Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml"
 COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
@@ -161,8 +161,8 @@ def test_write_scenes_then_a_run_by_hand_is_read_back(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         run(study.main, "python -m zfwarp.study", [str(path), "--out", str(out), "--write-scenes"])
     assert stop.value.code == 0
-    from zfwarp.scene import load_scene
-    from zfwarp.study_runs import done_record
+    from zfwarp.config.scene import load_scene
+    from zfwarp.studies.study_runs import done_record
     written = load_scene(out / "runs" / "ref" / "scene.toml")
     assert written.hash == load_study(path).variants[0].point.hash
     assert written.time.end_time_s == pytest.approx(0.01)  # the window's end, in run time
@@ -239,8 +239,8 @@ def test_also_with_unreadable_results_is_one_line(tmp_path, capsys):
 def test_a_studys_runs_ask_for_a_gpu_each_when_they_run_on_cuda(tmp_path, monkeypatch, device, asked):
     """Under ``--gpus N`` every run holds one GPU resource, so two runs never share a GPU; the
     accuracy runs and the stability searches alike (the runs themselves are stubbed out)."""
-    from zfwarp import study_runs
-    from zfwarp.cluster import SerialClient
+    from zfwarp.studies import study_runs
+    from zfwarp.studies.cluster import SerialClient
 
     class Recording(SerialClient):
         def __init__(self):

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zfwarp.analysis import PAPER_VALUES, cycle_metrics
+from zfwarp.analysis.cycle import cycle_metrics
+from zfwarp.analysis.paper import PAPER_VALUES
 from zfwarp.boundary import reconstruction, surrogate
 
 ROOT = Path(__file__).resolve().parents[1]

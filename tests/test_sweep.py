@@ -9,11 +9,11 @@ import pytest
 from test_valve_command import one_line_error
 
 from zfwarp.calibrate import Evaluations, calibrate
-from zfwarp.cluster import SerialClient, as_completed, check_resources
-from zfwarp.config import read_toml
-from zfwarp.errors import ConfigError
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.parse import read_toml
+from zfwarp.studies.cluster import SerialClient, as_completed, check_resources
+from zfwarp.studies.sweep_spec import load_sweep
 from zfwarp.sweep import run_sweep
-from zfwarp.sweep_spec import load_sweep
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import TubeConfig, ValveConfig
 

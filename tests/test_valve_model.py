@@ -5,11 +5,20 @@ import math
 import numpy as np
 import pytest
 
+from zfwarp.structure.model import (
+    DIRECTION_CIRC,
+    DIRECTION_CROSS_LAYER,
+    DIRECTION_RADIAL,
+    DIRECTION_TUBE,
+    KIND_LEAFLET,
+    KIND_TUBE,
+    LAW_LINEAR,
+    load_h5,
+    save_h5,
+    write_vtp,
+)
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import TubeConfig, ValveConfig
-from zfwarp.valve.model import (DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, DIRECTION_TUBE,
-                                KIND_LEAFLET, KIND_TUBE, LAW_LINEAR,
-                                load_h5, save_h5, write_vtp)
 from zfwarp.valve.tube import build_tube
 
 

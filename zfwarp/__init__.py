@@ -11,18 +11,21 @@ The public API, in the order a script uses it::
                             callbacks=[zfwarp.Callback(print_flow, zfwarp.TimeInterval(1e-3))])
     sim.run()
 
-Layers, each readable alone: scenes (``scene``, ``config``); model construction in ``valve``;
-stateless Warp kernels in ``kernels``; solvers that own state in ``fluid`` and ``ib``; the model
-and the run loop in ``timestepping``; files in ``output``; commands as ``python -m zfwarp.<command>``.
+Layers, each readable alone, data flowing one way: scenes, units, errors and devices in ``config``;
+the grid and the fluid solver in ``fluid``; structures in ``structure`` and their construction in
+``valve``; spreading and interpolation in ``coupling``; inlet and outlet models in ``boundary``;
+stateless Warp kernels in ``kernels``; the model, its coupled step and the run loop in
+``timestepping``; files in ``output``; metrics in ``analysis``; many runs in ``studies``; exact
+answers in ``verification``. The top-level modules are the commands (``python -m zfwarp.<command>``).
 The names below are imported on first use, so ``import zfwarp`` stays light (no Warp).
 """
 
 __version__ = "0.1.0"
 
 _API = {
-    "load_scene": "zfwarp.scene",
-    "scene_from_dict": "zfwarp.scene",
-    "Scene": "zfwarp.scene",
+    "load_scene": "zfwarp.config.scene",
+    "scene_from_dict": "zfwarp.config.scene",
+    "Scene": "zfwarp.config.scene",
     "FSIModel": "zfwarp.timestepping",
     "Simulation": "zfwarp.timestepping",
     "Callback": "zfwarp.timestepping",

@@ -1,5 +1,5 @@
 """``python -m zfwarp <command>``: the same as the ``zfwarp`` command."""
 
-from .cli import main
+from zfwarp.cli import main
 
 main()

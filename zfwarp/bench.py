@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .cli import command_parser, run
-from .errors import ConfigError
-from .output import prepare_output_file, write_json
-from .timestepping import FSIModel, scene_structure
+from zfwarp import __version__
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import prepare_output_file, write_json
+from zfwarp.timestepping import FSIModel, scene_structure
 
 PAPER_CELLS = (104, 104, 256)
 CPU_CELLS = (32, 32, 64)
@@ -115,8 +115,8 @@ class Timer:
 
 def _bench_scene(cells, precision: str):
     """A tube-like fluid scene on the given grid: disc lumens, damping outside, h = 5 um."""
-    from .config import parse_section
-    from .scene import Scene
+    from zfwarp.config.parse import parse_section
+    from zfwarp.config.scene import Scene
 
     h = 5.0e-4
     nx, ny, nz = cells
@@ -140,11 +140,11 @@ def _pressure_solvers(scene, real, device: str):
     that is zero in the solid cells (whose residual the CG never reduces)."""
     import warp as wp
 
-    from .fluid.boundary import FluidBoundary
-    from .fluid.config import DampingConfig
-    from .fluid.poisson import PressureSolver
-    from .grid import Grid
-    from .kernels.mac import FLUID
+    from zfwarp.fluid.boundary import FluidBoundary
+    from zfwarp.fluid.config import DampingConfig
+    from zfwarp.fluid.grid import Grid
+    from zfwarp.fluid.poisson import PressureSolver
+    from zfwarp.kernels.mac import FLUID
 
     grid = Grid.from_config(scene.grid)
     boundary = FluidBoundary.from_config(grid, scene.boundary, DampingConfig(), scene.fluid.density_g_cm3,
@@ -299,8 +299,8 @@ def _ib_fields(cells, precision: str, device: str):
     fluid solver (``--only ib``)."""
     import warp as wp
 
-    from .device import real_types
-    from .grid import Grid
+    from zfwarp.config.device import real_types
+    from zfwarp.fluid.grid import Grid
 
     h = 5.0e-4
     grid = Grid(tuple(cells), h, (-cells[0] * h / 2, -cells[1] * h / 2, 0.0))
@@ -322,7 +322,9 @@ def _bench_ib(rows, record, timer, grid, force, velocity, device, precision, rep
     density."""
     import warp as wp
 
-    from .ib import LAW_EXPONENTIAL, IBCoupling, IBStructure, LagrangianBody
+    from zfwarp.coupling.transfer import IBCoupling
+    from zfwarp.structure.body import IBStructure, LagrangianBody
+    from zfwarp.structure.model import LAW_EXPONENTIAL
 
     word = 4 if precision == "float32" else 8
     field_bytes = sum(int(np.prod(grid.face_shape(a))) for a in range(3)) * word
@@ -430,15 +432,15 @@ def main(argv=None) -> int:
     args = _parse(argv)
     import warp as wp
 
-    from .device import real_types, resolve_device
-    from .fluid.solver import FluidSolver
-    from .units import mmhg_to_dyn_cm2
+    from zfwarp.config.device import real_types, resolve_device
+    from zfwarp.config.units import mmhg_to_dyn_cm2
+    from zfwarp.fluid.solver import FluidSolver
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
     cells = args.cells or (PAPER_CELLS if is_cuda else CPU_CELLS)
     if args.scene is not None:  # the copy too is timed on the scene's grid
-        from .scene import load_scene
+        from zfwarp.config.scene import load_scene
 
         cells = tuple(load_scene(args.scene).grid.cells)
     repeat = args.repeat or (50 if is_cuda else 5)
@@ -540,7 +542,7 @@ def main(argv=None) -> int:
 
 def _report(args, argv, device: str, cells, repeat: int, rows: list, copy_gbs: float) -> int:
     """Print the table (and write --json); each row's bandwidth is also given as a fraction of the copy's."""
-    from .device import device_description
+    from zfwarp.config.device import device_description
 
     for row in rows:
         row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs

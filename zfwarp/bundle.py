@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cli import command_parser, run
-from .output.bundle import pack_run, unpack_run
+from zfwarp.cli import command_parser, run
+from zfwarp.output.bundle import pack_run, unpack_run
 
 
 def main(argv=None) -> int:

@@ -22,14 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .build_valve import DEFAULT_SCENE
-from .cli import command_parser, run
-from .cluster import add_arguments, client_for
-from .errors import ConfigError, ZfwarpError
-from .output import prepare_output_dir, write_json
-from .scene import load_scene, scene_table
-from .sweep import run_points
-from .sweep_spec import key_type, make_point
+from zfwarp.build_valve import DEFAULT_SCENE
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError, ZfwarpError
+from zfwarp.config.scene import load_scene, scene_table
+from zfwarp.output import prepare_output_dir, write_json
+from zfwarp.studies.cluster import add_arguments, client_for
+from zfwarp.studies.sweep_spec import key_type, make_point
+from zfwarp.sweep import run_points
 
 PAPER_TARGETS = {"free_edge_length_um": 571.0, "leaflet_height_um": 169.0}
 FD_STEP = 1e-4          # forward-difference step in log(parameter): 0.01 %

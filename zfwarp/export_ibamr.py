@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cli import command_parser, run
-from .errors import ConfigError
-from .output.export import structure_model_of
-from .output.ibamr import write_ibamr
-from .scene import load_scene
-from .timestepping import scene_structure
-from .valve.model import load_h5
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.scene import load_scene
+from zfwarp.output.export import structure_model_of
+from zfwarp.output.ibamr import write_ibamr
+from zfwarp.structure.model import load_h5
+from zfwarp.timestepping import scene_structure
 
 
 def _structure(source: str):

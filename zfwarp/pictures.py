@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cli import command_parser, run
+from zfwarp.cli import command_parser, run
 
 
 def main(argv=None) -> int:
@@ -18,8 +18,8 @@ def main(argv=None) -> int:
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--out", type=Path, help="where the PNGs go (default RUN_DIR/pictures)")
     args = parser.parse_args(argv)
-    from .output.export import export_vtk
-    from .output.pictures import make_pictures
+    from zfwarp.output.export import export_vtk
+    from zfwarp.output.pictures import make_pictures
     if not (args.run_dir / "vtk").is_dir() and (args.run_dir / "fields.h5").is_file():
         print(f"wrote {export_vtk(args.run_dir)} VTK snapshots from fields.h5 to {args.run_dir / 'vtk'}")
     report = make_pictures(args.run_dir, args.out)

@@ -14,17 +14,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import command_parser, run
-from .errors import ConfigError
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
 
 
 def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]:
     """(summary keys, comparison text). Without a complete cycle or a valve: ({"metrics_error": why}, "")."""
     import h5py
 
-    from .analysis import AnalysisError, comparison_table, cycle_metrics, leaflet_mechanics, mechanics_means
-    from .output.export import structure_model_of
-    from .output.snapshots import read_snapshots
+    from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
+    from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
+    from zfwarp.analysis.paper import comparison_table
+    from zfwarp.output.export import structure_model_of
+    from zfwarp.output.snapshots import read_snapshots
 
     path = run_dir / "timeseries.h5"
     if not path.is_file():
@@ -59,7 +61,7 @@ def main(argv=None) -> int:
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
     parser.add_argument("--cycle", type=int, default=-1, help="cycle to report, from 0 (default: the last complete)")
     args = parser.parse_args(argv)
-    from .output import write_json
+    from zfwarp.output import write_json
 
     report, comparison = valve_report(args.run_dir, cycle=args.cycle)
     summary_path = args.run_dir / "summary.json"

@@ -15,9 +15,9 @@ import types
 import typing
 from pathlib import Path
 
-from .cli import run
-from .config import type_name
-from .scene import Scene
+from zfwarp.cli import run
+from zfwarp.config.parse import type_name
+from zfwarp.config.scene import Scene
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 _MISSING = dataclasses.MISSING

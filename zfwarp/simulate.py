@@ -19,20 +19,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cli import command_parser, run
-from .device import resolve_device
-from .errors import ConfigError
-from .output import prepare_output_dir, write_json
-from .output.checkpoint import load_latest_checkpoint
-from .output.export import run_pictures
-from .output.progress import Progress
-from .output.summary import closing_lines, cost_line, header, run_summary, series_attrs
-from .output.writers import scene_writers
-from .report import valve_report
-from .scene import load_scene
-from .timestepping import FSIModel, Simulation, scene_structure
-from .valve.model import save_h5
-
+from zfwarp.cli import command_parser, run
+from zfwarp.config.device import resolve_device
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.scene import load_scene
+from zfwarp.output import prepare_output_dir, write_json
+from zfwarp.output.checkpoint import load_latest_checkpoint
+from zfwarp.output.export import run_pictures
+from zfwarp.output.progress import Progress
+from zfwarp.output.summary import closing_lines, cost_line, header, run_summary, series_attrs
+from zfwarp.output.writers import scene_writers
+from zfwarp.report import valve_report
+from zfwarp.structure.model import save_h5
+from zfwarp.timestepping import FSIModel, Simulation, scene_structure
 
 
 def _parse(argv):

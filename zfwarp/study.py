@@ -22,10 +22,10 @@ import shutil
 import time
 from pathlib import Path
 
-from .cli import command_parser, run
-from .cluster import add_arguments, as_completed, check_resources, client_for, device_resources
-from .errors import ConfigError
-from .study_spec import RESULTS_FILE, load_study, stored_rows
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.studies.cluster import add_arguments, as_completed, check_resources, client_for, device_resources
+from zfwarp.studies.study_spec import RESULTS_FILE, load_study, stored_rows
 
 
 def _parse(argv):
@@ -67,7 +67,7 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
     """label -> record of every variant the study runs (read back where done before)."""
     import tomli_w
 
-    from .study_runs import done_record, run_simulate
+    from zfwarp.studies.study_runs import done_record, run_simulate
 
     records, futures = {}, {}
     for v in study.variants:
@@ -96,7 +96,7 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
 
 
 def _row(study, variant, record: dict, run_dir: Path) -> tuple[dict, dict | None]:
-    from .study_measure import covers, device_class, read_run, window_metrics
+    from zfwarp.studies.study_measure import covers, device_class, read_run, window_metrics
 
     row = {"label": variant.label, "source": "study" if variant.point is not None else "added",
            "run_dir": str(run_dir), "overrides": json.dumps(variant.values) if variant.values else "",
@@ -135,8 +135,8 @@ def _row(study, variant, record: dict, run_dir: Path) -> tuple[dict, dict | None
 
 
 def accuracy_table(study, out: Path, records: dict) -> list[dict]:
-    from .study_measure import COMPARED, dominated, relative_l2
-    from .study_runs import SIMULATE_DIR
+    from zfwarp.studies.study_measure import COMPARED, dominated, relative_l2
+    from zfwarp.studies.study_runs import SIMULATE_DIR
 
     rows, series = [], {}
     for v in study.variants:
@@ -287,7 +287,7 @@ PAPER_DT = ((5.0, 5e-7), (10.0, 2e-6))  # (h in um, dt in s): the paper's fine a
 def run_stability(study, out: Path, client, chart_only: bool = False) -> list[dict]:
     import dataclasses
 
-    from .study_runs import RESULT, bisect_point
+    from zfwarp.studies.study_runs import RESULT, bisect_point
 
     search = dataclasses.asdict(study.dt)
     results, futures = {}, {}

@@ -17,13 +17,13 @@ import shutil
 import time
 from pathlib import Path
 
-from .cli import command_parser, run
-from .cluster import add_arguments, as_completed, check_resources, client_for
-from .errors import ConfigError
-from .output import write_json
-from .sweep_results import rows, write_chart, write_table, write_waveforms
-from .sweep_spec import load_sweep
-from .sweep_tasks import one_line, run_point
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import write_json
+from zfwarp.studies.cluster import add_arguments, as_completed, check_resources, client_for
+from zfwarp.studies.sweep_results import rows, write_chart, write_table, write_waveforms
+from zfwarp.studies.sweep_spec import load_sweep
+from zfwarp.studies.sweep_tasks import one_line, run_point
 
 MARKER = "sweep.json"
 

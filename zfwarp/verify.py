@@ -13,10 +13,10 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .cli import command_parser, run
-from .errors import ConfigError
-from .output import prepare_output_file, write_json
+from zfwarp import __version__
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import prepare_output_file, write_json
 
 
 def _parse(argv):
@@ -45,8 +45,8 @@ def format_table(rows) -> str:
 def main(argv=None) -> int:
     args = _parse(argv)
     prepare_output_file(args.json, "--json", args.overwrite)
-    from .device import device_description, resolve_device
-    from .verification import problems
+    from zfwarp.config.device import device_description, resolve_device
+    from zfwarp.verification import problems
 
     device = resolve_device(args.device)
     available = problems()

@@ -1,6 +1,6 @@
 """Scene blocks of the boundary models: ``[inlet]`` (ventricular pressure) and ``[outlet]`` (RCR).
 
-Not registered in ``zfwarp.scene`` here; the scene wiring builds them with ``parse_section``.
+Not registered in ``zfwarp.config.scene`` here; the scene wiring builds them with ``parse_section``.
 Pressures in mmHg and flux in ml/s at the edge, as the key names say; the builders give CGS objects.
 """
 
@@ -9,10 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import input_path, option
-from ..units import mmhg_to_dyn_cm2
-from .rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
-from .waveform import FourierWaveform, load_waveform
+from zfwarp.boundary.rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
+from zfwarp.boundary.waveform import FourierWaveform, load_waveform
+from zfwarp.config.parse import input_path, option
+from zfwarp.config.units import mmhg_to_dyn_cm2
 
 
 @dataclass(frozen=True)

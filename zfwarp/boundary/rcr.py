@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from ..units import dyn_cm2_to_mmhg, mmhg_to_dyn_cm2
+from zfwarp.config.units import dyn_cm2_to_mmhg, mmhg_to_dyn_cm2
 
 #: The authors' inputs to their parameter script (spec README, "Known inconsistencies").
 PAPER_INPUTS = dict(p_min_mmhg=0.8349, p_max_mmhg=2.0820, p_mean_mmhg=1.3912, q_mean_ml_s=8.2187e-4,

@@ -45,10 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..units import DYN_CM2_PER_MMHG, ML_PER_NL
-from .rcr import PAPER_INPUTS, RCRParameters, derive_rcr_parameters
-from .waveform import DEFAULT_RADIUS_S, DEFAULT_TERMS, FourierWaveform, waveform_from_trace
+from zfwarp.boundary.rcr import PAPER_INPUTS, RCRParameters, derive_rcr_parameters
+from zfwarp.boundary.waveform import DEFAULT_RADIUS_S, DEFAULT_TERMS, FourierWaveform, waveform_from_trace
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.units import DYN_CM2_PER_MMHG, ML_PER_NL
 
 #: Published targets (mmHg, nl).
 TARGETS = dict(aortic_min_mmhg=0.89, aortic_max_mmhg=2.08, aortic_mean_mmhg=1.39,

@@ -43,12 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import PAPER_VALUES, cycle_metrics
-from ..cli import command_parser, run
-from ..errors import ConfigError
-from ..units import DYN_CM2_PER_MMHG
-from . import reconstruction
-from .rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
+from zfwarp.analysis.cycle import cycle_metrics
+from zfwarp.analysis.paper import PAPER_VALUES
+from zfwarp.boundary import reconstruction
+from zfwarp.boundary.rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
+from zfwarp.cli import command_parser, run
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.units import DYN_CM2_PER_MMHG
 
 #: Forward flow below this fraction of the peak is left out of the fit (opening and closing tails).
 FIT_FLOW_FRACTION = 0.05

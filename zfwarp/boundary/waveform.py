@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..units import DYN_CM2_PER_MMHG
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.units import DYN_CM2_PER_MMHG
 
 DEFAULT_CYCLE_S = 0.32
 DEFAULT_RADIUS_S = 0.025

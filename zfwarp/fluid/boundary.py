@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..grid import Grid
-from ..kernels.mac import FLUID, NEAR_SOLID
-from .config import BoundaryConfig, DampingConfig, LumenConfig
+from zfwarp.fluid.config import BoundaryConfig, DampingConfig, LumenConfig
+from zfwarp.fluid.grid import Grid
+from zfwarp.kernels.mac import FLUID, NEAR_SOLID
 
 
 def lumen_mask(grid: Grid, lumen: LumenConfig) -> np.ndarray:

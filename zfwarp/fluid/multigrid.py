@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..kernels import cg
-from ..kernels import multigrid as mg
+from zfwarp.kernels import cg
+from zfwarp.kernels import multigrid as mg
 
 # Coarsen until a level has at most this many cells; its dense pseudo-inverse is then one
 # matrix-vector product a cycle of at most that size squared. On CUDA, where a level's launches cost

@@ -28,11 +28,11 @@ import math
 import numpy as np
 import warp as wp
 
-from ..errors import ConfigError, SolverError
-from ..grid import Grid
-from ..kernels import arrays, cg
-from ..kernels import multigrid as mg
-from ..kernels.mac import FLUID
+from zfwarp.config.errors import ConfigError, SolverError
+from zfwarp.fluid.grid import Grid
+from zfwarp.kernels import arrays, cg
+from zfwarp.kernels import multigrid as mg
+from zfwarp.kernels.mac import FLUID
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
@@ -98,7 +98,7 @@ class PressureSolver:
         wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, flags, self._codes])
         self.multigrid = None
         if preconditioner == "multigrid":
-            from .multigrid import MultigridPreconditioner
+            from zfwarp.fluid.multigrid import MultigridPreconditioner
 
             self.multigrid = MultigridPreconditioner(grid.shape, self._codes, real, device)
             self._z = vector()

@@ -15,14 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .config import PressureSolverConfig
-from ..device import HostValues, real_types
-from ..errors import ConfigError
-from ..grid import Grid
-from ..kernels import mac
-from ..kernels.mac import FLUID, NEAR_SOLID
-from .boundary import FluidBoundary
-from .poisson import PressureSolver
+from zfwarp.config.device import HostValues, real_types
+from zfwarp.config.errors import ConfigError
+from zfwarp.fluid.boundary import FluidBoundary
+from zfwarp.fluid.config import PressureSolverConfig
+from zfwarp.fluid.grid import Grid
+from zfwarp.fluid.poisson import PressureSolver
+from zfwarp.kernels import mac
+from zfwarp.kernels.mac import FLUID, NEAR_SOLID
 
 AXES = ((0, 1, 2), (1, 0, 2), (2, 0, 1))  # (component, the other two)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, OutputError
+from zfwarp.config.errors import ConfigError, OutputError
 
 _HINTS = {errno.ENOSPC: "the disk is full: free space, then run again",
           errno.EDQUOT: "the disk quota is used up: free space, then run again",

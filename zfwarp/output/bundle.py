@@ -20,10 +20,10 @@ import json
 import tarfile
 from pathlib import Path
 
-from .. import __version__
-from ..errors import ConfigError
-from . import make_directory, replacing, write_json
-from .checkpoint import newest_checkpoint
+from zfwarp import __version__
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import make_directory, replacing, write_json
+from zfwarp.output.checkpoint import newest_checkpoint
 
 MANIFEST = "manifest.json"
 FORMAT = "zfwarp-run-bundle"

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..errors import ConfigError
-from . import error_reason, new_hdf5, output_error, replacing
+from zfwarp import __version__
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import error_reason, new_hdf5, output_error, replacing
 
 FORMAT = "zfwarp-checkpoint"
 FORMAT_VERSION = 1

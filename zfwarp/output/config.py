@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import option
+from zfwarp.config.parse import option
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..ib import LagrangianBody
-from ..valve.model import LAW_EXPONENTIAL, LAW_LINEAR
+from zfwarp.config.errors import ConfigError
+from zfwarp.structure.body import LagrangianBody
+from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR
 
 LINEAR_SPRING, EXPONENTIAL_SPRING = 0, 1  # IBAMR force function indices
 

@@ -8,7 +8,7 @@ import time
 
 from tqdm import tqdm
 
-from ..units import ML_PER_UL, dyn_cm2_to_mmhg
+from zfwarp.config.units import ML_PER_UL, dyn_cm2_to_mmhg
 
 
 def _state(sim) -> str:

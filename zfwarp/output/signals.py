@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import signal
 
-from ..errors import Interrupted
+from zfwarp.config.errors import Interrupted
 
 
 class StopRequest:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from . import error_reason
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import error_reason
 
 
 class SnapshotRecorder:

@@ -3,15 +3,13 @@ and the closing lines, from the model and the run loop (never changing either)."
 
 from __future__ import annotations
 
-
 import numpy as np
 
-from .. import __version__
-from ..config import as_dict
-from ..device import device_description
-from ..units import ML_PER_UL, mmhg_to_dyn_cm2
-from ..verification.exact import duct_flow_rate
-
+from zfwarp import __version__
+from zfwarp.config.device import device_description
+from zfwarp.config.parse import as_dict
+from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
+from zfwarp.verification.exact import duct_flow_rate
 
 SUMMARY_FORMAT_VERSION = 1  # summary.json's keys and meanings (docs/outputs.md); raised when they change
 

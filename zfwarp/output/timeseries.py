@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from . import error_reason, hdf5_os_error, new_hdf5, output_error, replacing, set_attrs
+from zfwarp.config.errors import ConfigError
+from zfwarp.output import error_reason, hdf5_os_error, new_hdf5, output_error, replacing, set_attrs
 
 CHUNK_ROWS = 1024
 INTEGER_COLUMNS = ("step", "cg_iterations")

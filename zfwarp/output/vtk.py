@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import leaflet_mechanics
+from zfwarp.analysis.mechanics import leaflet_mechanics
 
 MECHANICS_POINT_FIELDS = ("stretch_circ", "stretch_radial", "stress_circ_dyn_cm2", "stress_radial_dyn_cm2",
                           "modulus_circ_dyn_cm2", "modulus_radial_dyn_cm2")

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..timestepping.callbacks import Writer
-from ..timestepping.schedules import IterationInterval, TimeInterval
-from ..units import dyn_cm2_to_mmhg
-from ..valve.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
-from .checkpoint import write_checkpoint
-from .snapshots import SnapshotRecorder
-from .summary import series_attrs
-from .timeseries import TimeseriesWriter
+from zfwarp.config.units import dyn_cm2_to_mmhg
+from zfwarp.output.checkpoint import write_checkpoint
+from zfwarp.output.snapshots import SnapshotRecorder
+from zfwarp.output.summary import series_attrs
+from zfwarp.output.timeseries import TimeseriesWriter
+from zfwarp.structure.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
+from zfwarp.timestepping.callbacks import Writer
+from zfwarp.timestepping.schedules import IterationInterval, TimeInterval
 
 # the time series; its first column is the key a resume cuts the rows after the checkpoint on
 COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",

@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import warp as wp
 
-from ..device import HostValues
-from ..kernels import arrays
+from zfwarp.config.device import HostValues
+from zfwarp.kernels import arrays
 
 
 class StepGraphs:

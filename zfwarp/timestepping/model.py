@@ -24,19 +24,21 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..config import input_path
-from ..device import host_float64
-from ..errors import ConfigError
-from ..fluid.boundary import lumen_mask
-from ..fluid.config import LumenConfig
-from ..fluid.solver import FluidSolver
-from ..ib import IBCoupling, IBIntegrator, IBStructure, LagrangianBody, load_body
-from ..kernels import mac
-from ..units import mmhg_to_dyn_cm2
-from ..valve.build import build_valve
-from ..valve.model import StructureModel, load_h5
-from ..valve.tube import tube_radius
-from .graphs import StepGraphs
+from zfwarp.config.device import host_float64
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.parse import input_path
+from zfwarp.config.units import mmhg_to_dyn_cm2
+from zfwarp.coupling.transfer import IBCoupling
+from zfwarp.fluid.boundary import lumen_mask
+from zfwarp.fluid.config import LumenConfig
+from zfwarp.fluid.solver import FluidSolver
+from zfwarp.kernels import mac
+from zfwarp.structure.body import IBStructure, LagrangianBody, load_body
+from zfwarp.structure.model import StructureModel, load_h5
+from zfwarp.timestepping.graphs import StepGraphs
+from zfwarp.timestepping.integrator import IBIntegrator
+from zfwarp.valve.build import build_valve
+from zfwarp.valve.tube import tube_radius
 
 FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
 FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane: 40 us for the fine scene's three, H100)

@@ -20,10 +20,10 @@ import threading
 import time
 from pathlib import Path
 
-from ..errors import InstabilityError, Interrupted, SolverError
-from ..output.signals import StopRequest
-from ..stability import LastGoodState, StabilityMonitor
-from .schedules import IterationInterval
+from zfwarp.config.errors import InstabilityError, Interrupted, SolverError
+from zfwarp.output.signals import StopRequest
+from zfwarp.timestepping.schedules import IterationInterval
+from zfwarp.timestepping.stability import LastGoodState, StabilityMonitor
 
 
 class WallTimeLimit(Interrupted):

@@ -7,17 +7,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import __version__
-from ..config import config_hash
-from .config import TubeConfig, ValveConfig
-from .constitutive import LeafletLaw, StressEstimate, derive_law, estimate_stress, free_edge_length, leaflet_height
-from .design import active, design_links, solve_loaded
-from .equilibrium import ExponentialLaw, Network, SolveRecord
-from .layers import Parts, leaflet_layers, split_long_links
-from .mesh import LeafletMesh
-from .model import KIND_LEAFLET, KIND_TUBE, StructureModel
-from .open_config import solve_open
-from .tube import build_tube
+from zfwarp import __version__
+from zfwarp.config.parse import config_hash
+from zfwarp.structure.model import KIND_LEAFLET, KIND_TUBE, StructureModel
+from zfwarp.valve.config import TubeConfig, ValveConfig
+from zfwarp.valve.constitutive import (
+    LeafletLaw,
+    StressEstimate,
+    derive_law,
+    estimate_stress,
+    free_edge_length,
+    leaflet_height,
+)
+from zfwarp.valve.design import active, design_links, solve_loaded
+from zfwarp.valve.equilibrium import ExponentialLaw, Network, SolveRecord
+from zfwarp.valve.layers import Parts, leaflet_layers, split_long_links
+from zfwarp.valve.mesh import LeafletMesh
+from zfwarp.valve.open_config import solve_open
+from zfwarp.valve.tube import build_tube
 
 # Reference values (model.md 2-3; README): the paper, and the authors' code run at N = 384 and 192.
 PAPER = {"free_edge_length_um": 571.0, "leaflet_height_um": 169.0,

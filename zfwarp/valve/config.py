@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..config import option
-from ..units import CM_PER_UM, mmhg_to_dyn_cm2
+from zfwarp.config.parse import option
+from zfwarp.config.units import CM_PER_UM, mmhg_to_dyn_cm2
 
 
 @dataclass(frozen=True)

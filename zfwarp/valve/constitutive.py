@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ValveConfig
-from .mesh import LeafletMesh
+from zfwarp.valve.config import ValveConfig
+from zfwarp.valve.mesh import LeafletMesh
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import ValveConfig
-from .equilibrium import DesignTension, Network, solve_with_continuation
-from .mesh import LeafletMesh, initial_guess
+from zfwarp.valve.config import ValveConfig
+from zfwarp.valve.equilibrium import DesignTension, Network, solve_with_continuation
+from zfwarp.valve.mesh import LeafletMesh, initial_guess
 
 
 def design_links(cfg: ValveConfig, mesh: LeafletMesh):

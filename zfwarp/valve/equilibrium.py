@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..errors import SolverError
+from zfwarp.config.errors import SolverError
 
 
 @dataclass(frozen=True)

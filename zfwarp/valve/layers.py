@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ValveConfig
-from .constitutive import LeafletLaw
-from .mesh import LeafletMesh
-from .model import DIRECTION_CROSS_LAYER, LAW_EXPONENTIAL, LAW_LINEAR
+from zfwarp.structure.model import DIRECTION_CROSS_LAYER, LAW_EXPONENTIAL, LAW_LINEAR
+from zfwarp.valve.config import ValveConfig
+from zfwarp.valve.constitutive import LeafletLaw
+from zfwarp.valve.mesh import LeafletMesh
 
 
 @dataclass

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ValveConfig
+from zfwarp.valve.config import ValveConfig
 
 
 @dataclass(frozen=True)

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import SolverError
-from .config import ValveConfig
-from .constitutive import LeafletLaw
-from .equilibrium import ExponentialLaw, Network, solve_with_continuation
-from .mesh import LeafletMesh
+from zfwarp.config.errors import SolverError
+from zfwarp.valve.config import ValveConfig
+from zfwarp.valve.constitutive import LeafletLaw
+from zfwarp.valve.equilibrium import ExponentialLaw, Network, solve_with_continuation
+from zfwarp.valve.mesh import LeafletMesh
 
 
 def _free_edge_points(ring, columns, total, y_max):

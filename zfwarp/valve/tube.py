@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from .config import TubeConfig, ValveConfig
-from .layers import Parts
-from .model import DIRECTION_TUBE, LAW_LINEAR
+from zfwarp.structure.model import DIRECTION_TUBE, LAW_LINEAR
+from zfwarp.valve.config import TubeConfig, ValveConfig
+from zfwarp.valve.layers import Parts
 
 
 def tube_radius(cfg: TubeConfig, valve: ValveConfig, z: np.ndarray) -> np.ndarray:

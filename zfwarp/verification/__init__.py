@@ -36,7 +36,7 @@ def observed_order(errors: list[float], resolutions: list[int]) -> list[float | 
 
 
 def problems():
-    from . import fluid_problems, ib_problems
+    from zfwarp.verification import fluid_problems, ib_problems
 
     return {
         "poisson": fluid_problems.poisson,

@@ -7,16 +7,16 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import warp as wp
 
-from ..config import parse_section
-from ..device import real_types
-from ..fluid.boundary import lumen_mask
-from ..fluid.config import LumenConfig
-from ..fluid.poisson import PressureSolver
-from ..fluid.solver import FluidSolver
-from ..grid import Grid
-from ..scene import Scene
-from ..units import mmhg_to_dyn_cm2
-from . import Row, exact, observed_order
+from zfwarp.config.device import real_types
+from zfwarp.config.parse import parse_section
+from zfwarp.config.scene import Scene
+from zfwarp.config.units import mmhg_to_dyn_cm2
+from zfwarp.fluid.boundary import lumen_mask
+from zfwarp.fluid.config import LumenConfig
+from zfwarp.fluid.grid import Grid
+from zfwarp.fluid.poisson import PressureSolver
+from zfwarp.fluid.solver import FluidSolver
+from zfwarp.verification import Row, exact, observed_order
 
 DUCT_WIDTH_CM = 0.01  # a 100 um square duct, the scale of the zebrafish outflow tract
 DUCT_CELLS_ALONG = 8

@@ -7,14 +7,17 @@ import math
 import numpy as np
 import warp as wp
 
-from ..config import parse_section
-from ..device import real_types
-from ..fluid.solver import FluidSolver
-from ..grid import Grid
-from ..ib import LAW_LINEAR, IBCoupling, IBIntegrator, IBStructure, LagrangianBody
-from ..kernels import ib as ibk
-from ..scene import Scene
-from . import Row, observed_order
+from zfwarp.config.device import real_types
+from zfwarp.config.parse import parse_section
+from zfwarp.config.scene import Scene
+from zfwarp.coupling.transfer import IBCoupling
+from zfwarp.fluid.grid import Grid
+from zfwarp.fluid.solver import FluidSolver
+from zfwarp.kernels import ib as ibk
+from zfwarp.structure.body import IBStructure, LagrangianBody
+from zfwarp.structure.model import LAW_LINEAR
+from zfwarp.timestepping.integrator import IBIntegrator
+from zfwarp.verification import Row, observed_order
 
 # The discrete conditions each kernel satisfies exactly (r = x - j summed over the integers j).
 # IB_5's second moment is its K; its sum of squares is a constant whose value is reported.
@@ -294,8 +297,8 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
 def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str,
                       scheme: str = "midpoint") -> bool:
     """True when the pressurized sphere runs ``steps`` steps of ``dt`` without the monitor tripping."""
-    from ..errors import InstabilityError
-    from ..stability import StabilityMonitor
+    from zfwarp.config.errors import InstabilityError
+    from zfwarp.timestepping.stability import StabilityMonitor
 
     width = 1.0e-2
     h = width / n
@@ -322,7 +325,7 @@ def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, 
     except InstabilityError:
         return False
     except Exception as err:  # a CG that cannot converge on a blown-up field is also instability
-        from ..errors import SolverError
+        from zfwarp.config.errors import SolverError
 
         if isinstance(err, SolverError):
             return False

@@ -24,7 +24,7 @@ def scalars(summary: dict) -> dict:
 
 
 def _build_valve(scene, point_dir: Path, device: str) -> dict:
-    from .valve.build import build_valve
+    from zfwarp.valve.build import build_valve
     return scalars(build_valve(scene.valve, scene.tube, scene_hash=scene.hash).summary)
 
 
@@ -45,7 +45,7 @@ RUNNERS = {"build_valve": _build_valve, "simulate": _simulate}
 
 
 def one_line(err: BaseException) -> str:
-    from .errors import ZfwarpError
+    from zfwarp.config.errors import ZfwarpError
     text = " ".join(str(err).split())
     return text if isinstance(err, ZfwarpError) else f"{type(err).__name__}: {text}"
 

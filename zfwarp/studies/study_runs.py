@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from .sweep_tasks import SIMULATE_DIR
+from zfwarp.studies.sweep_tasks import SIMULATE_DIR
 
 RESULT = "result.json"
 _BULKY = ("checkpoint_*.h5", "fields.h5", "last_good_state.h5", "model.h5", "structure.h5")
@@ -88,8 +88,8 @@ def bisect_point(table: dict, label: str, search: dict, point_dir: str, device: 
     """The largest stable dt of one stability point: its runs in point_dir/dt_<dt>/, one after the other."""
     import tomli_w
 
-    from .study_measure import largest_stable_dt
-    from .study_spec import with_dt
+    from zfwarp.studies.study_measure import largest_stable_dt
+    from zfwarp.studies.study_spec import with_dt
 
     runs = []
 

@@ -18,15 +18,15 @@ import types
 import typing
 from pathlib import Path
 
-from .errors import ConfigError
+from zfwarp.config.errors import ConfigError
 
 
 def shipped_dir() -> Path:
     """The folder of the scenes and waveforms zfwarp ships: ``zfwarp/configs`` in an installed copy,
     the checkout's ``configs/`` in an editable one."""
-    here = Path(__file__).resolve().parent
-    installed = here / "configs"
-    return installed if installed.is_dir() else here.parent / "configs"
+    package = Path(__file__).resolve().parents[1]
+    installed = package / "configs"
+    return installed if installed.is_dir() else package.parent / "configs"
 
 
 def input_path(value: str | Path, scene_file: str | Path | None) -> Path:

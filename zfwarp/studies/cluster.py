@@ -15,7 +15,7 @@ import contextlib
 import logging
 import os
 
-from .errors import ConfigError
+from zfwarp.config.errors import ConfigError
 
 # Numerical libraries would each start a thread per core in every worker and oversubscribe the machine.
 SINGLE_THREADED = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}

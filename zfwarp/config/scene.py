@@ -11,14 +11,14 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .boundary.config import InletConfig, OutletConfig
-from .config import ConfigError, config_hash, option, parse_section, read_toml, shipped_dir
-from .fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
-from .grid import GridConfig
-from .ib import IBConfig
-from .output.config import OutputConfig
-from .stability import StabilityConfig
-from .valve.config import TubeConfig, ValveConfig
+from zfwarp.boundary.config import InletConfig, OutletConfig
+from zfwarp.config.parse import ConfigError, config_hash, option, parse_section, read_toml, shipped_dir
+from zfwarp.coupling.config import IBConfig
+from zfwarp.fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
+from zfwarp.fluid.grid import GridConfig
+from zfwarp.output.config import OutputConfig
+from zfwarp.timestepping.config import StabilityConfig
+from zfwarp.valve.config import TubeConfig, ValveConfig
 
 
 @dataclass(frozen=True)

@@ -48,9 +48,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import ConfigError, read_toml
-from .scene import load_scene, scene_table
-from .sweep_spec import Point, _flatten, key_type, make_point, put
+from zfwarp.config.parse import ConfigError, read_toml
+from zfwarp.config.scene import load_scene, scene_table
+from zfwarp.studies.sweep_spec import Point, _flatten, key_type, make_point, put
 
 KINDS = ("accuracy", "stability")
 RESULTS_FILE = "study.json"  # what a study writes into its output directory (zfwarp/study.py)

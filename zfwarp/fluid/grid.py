@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import option
+from zfwarp.config.parse import option
 
 
 @dataclass(frozen=True)

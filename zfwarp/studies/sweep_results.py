@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sweep_tasks import SIMULATE_DIR
+from zfwarp.studies.sweep_tasks import SIMULATE_DIR
 
 _FIRST = ("index", "scene_hash", "status")
 _LAST = ("wall_s", "worker", "error")

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .errors import ConfigError
-
-from . import kernels  # noqa: F401  (sets Warp options before any use)
+from zfwarp import kernels  # noqa: F401  (sets Warp options before any use)
+from zfwarp.config.errors import ConfigError
 
 _REAL = {"float32": (wp.float32, np.float32), "float64": (wp.float64, np.float64)}
 

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .cluster import device_resources
-from .config import ConfigError, option, parse_section, read_toml
-from .scene import Scene, load_scene, scene_table
+from zfwarp.config.parse import ConfigError, option, parse_section, read_toml
+from zfwarp.config.scene import Scene, load_scene, scene_table
+from zfwarp.studies.cluster import device_resources
 
 COMMANDS = ("build_valve", "simulate")
 DEFAULT_METRICS = {"build_valve": ("free_edge_length_um", "leaflet_height_um", "mean_tangent_modulus_circ",

@@ -12,23 +12,13 @@ host only when a run fails (``last_good_state.h5``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from .config import option
-from .device import host_float64
-from .errors import InstabilityError
-
-
-@dataclass(frozen=True)
-class StabilityConfig:
-    """Scene block ``[stability]``: when a run counts as unstable and is stopped (exit code 3)."""
-
-    max_speed_cm_s: float = option(500.0, doc="the largest fluid speed a run may reach (cm/s); the valve's jets reach ~20",
-                                   gt=0.0)
-    check_every: int = option(10, doc="steps between checks (each reduces the velocity on the device)", ge=1)
+from zfwarp.config.device import host_float64
+from zfwarp.config.errors import InstabilityError
+from zfwarp.timestepping.config import StabilityConfig
 
 
 class StabilityMonitor:
@@ -80,7 +70,7 @@ class DeviceReduction:
     array, recorded once and replayed; the arrays are kept, so the recorded pointers stay valid)."""
 
     def __init__(self, velocity, positions=None):
-        from .kernels import arrays as k
+        from zfwarp.kernels import arrays as k
 
         self.arrays = (*velocity, positions)
         device = velocity[0].device
@@ -126,7 +116,7 @@ class LastGoodState:
 
     def write(self, path, scene_hash: str) -> None:
         """``path`` (last_good_state.h5): the arrays and the step, time and scene hash, as attributes."""
-        from .output import write_state
+        from zfwarp.output import write_state
 
         write_state(path, self.host_arrays(), {"step": self.step, "time_s": self.time_s, "scene_hash": scene_hash})
 

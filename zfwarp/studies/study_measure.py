@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import _crossings, _integral, _trapezoid, _window
-from .errors import ConfigError
-from .units import ML_PER_NL, ML_PER_UL
+from zfwarp.analysis.cycle import _crossings, _integral, _trapezoid, _window
+from zfwarp.config.errors import ConfigError
+from zfwarp.config.units import ML_PER_NL, ML_PER_UL
 
 # window metrics compared with the reference's (relative differences in the table)
 COMPARED = ("net_volume_nl", "forward_volume_nl", "backflow_volume_nl", "q_max_ul_s", "q_min_ul_s",

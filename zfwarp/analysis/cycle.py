@@ -1,0 +1,130 @@
+"""The paper's flow and pressure metrics of one cardiac cycle, from the sampled time series.
+
+Time series are piecewise linear between samples: windows are cut at interpolated instants and
+integrated by the trapezoid rule, so a metric does not jump when an event falls between samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from zfwarp.config.errors import ZfwarpError
+from zfwarp.config.units import ML_PER_NL, ML_PER_UL
+
+
+class AnalysisError(ZfwarpError, ValueError):
+    """The data cannot give the metric asked for (a partial cycle, no forward flow, no closure)."""
+
+
+def _trapezoid(t: np.ndarray, y: np.ndarray) -> float:
+    return float(0.5 * np.sum(np.diff(t) * (y[1:] + y[:-1])))
+
+
+def _window(t, y, a, b):
+    """(t, y) on [a, b]: the samples strictly inside and y interpolated at a and b."""
+    inside = (t > a) & (t < b)
+    return (np.concatenate([[a], t[inside], [b]]),
+            np.concatenate([[np.interp(a, t, y)], y[inside], [np.interp(b, t, y)]]))
+
+
+def _integral(t, y, a, b) -> float:
+    return _trapezoid(*_window(t, y, a, b))
+
+
+def _crossings(t, y, upward: bool) -> np.ndarray:
+    """Instants where y turns positive (upward) or negative, interpolated between samples."""
+    side = y > 0 if upward else y < 0
+    i = np.flatnonzero(~side[:-1] & side[1:])
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def _cycle_number(t: np.ndarray, cycle_s: float, cycle: int) -> int:
+    """Absolute cycle number (cycle c covers [c T, (c + 1) T]); negative counts back from the last complete.
+
+    A cycle is complete when the samples reach within one sample spacing of both of its ends.
+    """
+    if len(t) < 3:
+        raise AnalysisError(f"the time series has {len(t)} samples: too few for a cycle")
+    tol = float(np.max(np.diff(t)))
+    first = math.ceil((t[0] - tol) / cycle_s)
+    last = math.floor((t[-1] + tol) / cycle_s) - 1
+    number = last + 1 + cycle if cycle < 0 else cycle
+    if not first <= number <= last:
+        have = f"cycles {first} to {last}" if last >= first else "no complete cycle"
+        raise AnalysisError(f"cycle {cycle}: the time series ({t[0]:.6g} to {t[-1]:.6g} s, cycle {cycle_s:g} s) "
+                            f"holds {have}")
+    return number
+
+
+def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g_cm3: float,
+                  viscosity_poise: float, cycle: int = -1) -> dict:
+    """The paper's flow and pressure metrics over one cycle (default: the last complete one).
+
+    series: ``t_s``, ``p_v_mmhg``, ``p_ao_mmhg``, ``q_valve_ml_s`` (+z forward). Systole runs from the
+    instant P_V - P_Ao turns positive (the last such instant before the flow peak) to the instant the
+    valve flow turns negative after its peak; Q_mean and the gradients are means over it. The closing
+    transient runs on until Q turns positive again (closure); the net backward volume over the rest of
+    the cycle is the regurgitant volume (stroke = forward - closing - regurgitant when systole starts
+    inside the cycle; it may start up to a cycle before the flow peak, before the cycle does).
+    """
+    t = np.asarray(series["t_s"], dtype=float)
+    q = np.asarray(series["q_valve_ml_s"], dtype=float)
+    p_ao = np.asarray(series["p_ao_mmhg"], dtype=float)
+    dp = np.asarray(series["p_v_mmhg"], dtype=float) - p_ao
+    number = _cycle_number(t, cycle_s, cycle)
+    c0, c1 = number * cycle_s, (number + 1) * cycle_s
+    tw, qw = _window(t, q, c0, c1)
+    _, paow = _window(t, p_ao, c0, c1)
+
+    peak = int(np.argmax(qw))
+    t_peak, q_max = float(tw[peak]), float(qw[peak])
+    if q_max <= 0.0:
+        raise AnalysisError(f"cycle {number} ({c0:.6g} to {c1:.6g} s): no forward flow through the valve")
+    # systole may begin shortly before the cycle does: look back up to a cycle from the peak
+    starts = _crossings(t, dp, upward=True)
+    starts = starts[(starts <= t_peak) & (starts > t_peak - cycle_s)]
+    if not starts.size and dp[0] > 0.0 and t[0] > t_peak - cycle_s:
+        starts = t[:1]  # the series starts in systole (a run's first cycle: the outlet starts at P_V)
+    if not starts.size:
+        raise AnalysisError(f"cycle {number}: P_V - P_Ao does not turn positive in the cycle before the flow "
+                            f"peak at t = {t_peak:.6g} s")
+    ends = _crossings(tw, qw, upward=False)
+    ends = ends[ends > t_peak]
+    if not ends.size:
+        raise AnalysisError(f"cycle {number}: the valve flow does not turn negative after its peak at "
+                            f"t = {t_peak:.6g} s (the valve did not close in the cycle)")
+    t_start, t_end = float(starts[-1]), float(ends[0])
+    rises = _crossings(tw, qw, upward=True)
+    rises = rises[rises > t_end]
+    t_closed = float(rises[0]) if rises.size else None
+
+    stroke = _integral(t, q, c0, c1)
+    forward = _integral(t, q, t_start, t_end)
+    closing = -_integral(t, q, t_end, t_closed) if t_closed is not None else None
+    # the closed phase: the cycle outside [systole start, closure]; a valve that never seals (Q negative
+    # to the cycle's end) counts all its backward volume as regurgitant
+    rest_start = t_closed if t_closed is not None else t_end
+    regurgitant = -_integral(t, q, rest_start, c1) - (_integral(t, q, c0, t_start) if t_start > c0 else 0.0)
+    q_mean = forward / (t_end - t_start)
+    area = math.pi * tube_radius_cm ** 2
+    reynolds = density_g_cm3 * tube_radius_cm / (area * viscosity_poise)
+    _, dps = _window(t, dp, t_start, t_end)
+    return {
+        "cycle": number, "cycle_start_s": c0, "cycle_end_s": c1,
+        "stroke_volume_nl": stroke / ML_PER_NL,
+        "forward_volume_nl": forward / ML_PER_NL,
+        "closing_volume_nl": None if closing is None else closing / ML_PER_NL,
+        "regurgitant_volume_nl": regurgitant / ML_PER_NL,
+        "q_max_ul_s": q_max / ML_PER_UL, "q_mean_ul_s": q_mean / ML_PER_UL,
+        "re_max": reynolds * q_max, "re_mean": reynolds * q_mean,
+        "p_ao_min_mmhg": float(paow.min()), "p_ao_max_mmhg": float(paow.max()),
+        "p_ao_mean_mmhg": _integral(t, p_ao, c0, c1) / cycle_s,
+        "gradient_peak_mmhg": float(dps.max()),
+        "gradient_mean_mmhg": _integral(t, dp, t_start, t_end) / (t_end - t_start),
+        "systole_start_s": t_start, "systole_end_s": t_end, "peak_systole_s": t_peak,
+        "closure_s": t_closed,
+        # mechanics and pictures in diastole: halfway through the closed (loaded) phase
+        "diastole_s": 0.5 * (rest_start + c1),
+    }

@@ -1,0 +1,23 @@
+"""Scene block ``[ib]``: the delta function, the coupled scheme and the spreading a run uses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from zfwarp.config.parse import option
+from zfwarp.kernels import ib as ibk
+
+
+@dataclass(frozen=True)
+class IBConfig:
+    """Scene block ``[ib]``: a Lagrangian structure immersed in the fluid."""
+
+    model_file: str | None = option(None, doc="structure model (HDF5), as python -m zfwarp.build_valve writes "
+                                    "it, relative paths from the working directory; without it, simulate "
+                                    "builds the structure from the [valve] and [tube] blocks")
+    delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
+    scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
+    spreading: str = option("atomic", doc="how forces are spread, all with the same weights: atomic adds per "
+                            "point; chunked (the points sorted into cells, a chunk's contributions summed in "
+                            "registers, then one atomic add a face); or gathering per face from the sorted "
+                            "points (no atomics)", choices=("atomic", "chunked", "gather"))

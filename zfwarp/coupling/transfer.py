@@ -1,0 +1,183 @@
+"""The fluid-structure coupling: spreading point forces to the MAC faces and interpolating face
+velocities to the points with a regularized delta function, and the cell sorts the sorted
+spreadings use."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from zfwarp.config.device import RecordedLaunches
+from zfwarp.config.errors import ConfigError
+from zfwarp.fluid.grid import Grid
+from zfwarp.kernels import ib as ibk
+
+
+class IBCoupling:
+    """Spreading and interpolation between points and the MAC faces of ``grid``.
+
+    ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5),
+    ``chunked`` (the points sorted into cells each call, a chunk's contributions summed in registers:
+    one atomic a face of the chunk's window) or ``gather`` (the sorted points, then one thread per
+    run of faces of a column sums the points that reach them: no float atomics, float64 sums)."""
+
+    SPREADING = ("atomic", "chunked", "gather")
+
+    def __init__(self, grid: Grid, kernel: str, device: str, spreading: str = "atomic"):
+        if kernel not in ibk.KERNEL_NAMES:
+            raise ConfigError(f"delta kernel {kernel!r}: expected one of {', '.join(ibk.KERNEL_NAMES)}")
+        if spreading not in self.SPREADING:
+            raise ConfigError(f"spreading {spreading!r}: expected one of {', '.join(self.SPREADING)}")
+        self.grid = grid
+        self.kernel_name = kernel
+        self.kernel = ibk.KERNEL_NAMES[kernel]
+        self.spreading = spreading
+        self.device = device
+        self.origin = wp.vec3d(*grid.origin_cm)
+        self.inv_h = wp.float64(1.0 / grid.h_cm)
+        self.launches = RecordedLaunches(device)
+        kinds = {"chunked": ChunkedSpreading, "gather": GatherSpreading}
+        self.sorted_spreading = (kinds[spreading](grid, self.kernel, device, self.launches)
+                                 if spreading in kinds else None)
+
+    def sort(self, positions: wp.array) -> "PointSort | None":
+        """The points in cell order with their weights, for the sorted spreadings (None with
+        ``atomic``): one sort serves the spreading and the interpolations at the same positions."""
+        return None if self.sorted_spreading is None else self.sorted_spreading.cells.sort(positions)
+
+    def spread(self, positions: wp.array, forces: wp.array, force_density, sort: "PointSort | None" = None) -> None:
+        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l); ``sort``: this
+        coupling's sort of the same positions (else a sorted spreading sorts them itself)."""
+        if self.sorted_spreading is not None:
+            if positions.shape[0]:
+                self.sorted_spreading.spread(sort or self.sort(positions), forces, force_density)
+            return
+        self.launches.launch(ibk.spread, (3, positions.shape[0]),
+                             [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
+
+    def interpolate(self, positions: wp.array, velocity, out: wp.array, sort: "PointSort | None" = None) -> None:
+        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with ``sort``
+        (of the same positions) from its weights, without evaluating the kernel again."""
+        if sort is not None:
+            self.launches.launch(ibk.interpolate_sorted, (3, sort.count),
+                                 [sort.weights, sort.keys, sort.order, sort.bins, *velocity, out])
+            return
+        self.launches.launch(ibk.interpolate, (3, positions.shape[0]),
+                             [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
+
+
+@dataclass(frozen=True)
+class PointSort:
+    """One position array's points in cell order (``CellSort.sort``): the sorted bins (``keys``, the
+    first ``count`` entries), the point at each sorted place (``order``), the weights in their cells'
+    windows (3, 18, count: the points contiguous, so that a warp's stores coalesce) and, once a
+    spreading has set them, F_a / h^3 in that order (3, count)."""
+
+    keys: wp.array
+    order: wp.array
+    weights: wp.array
+    values: wp.array
+    bins: wp.vec3i
+    count: int
+
+
+class CellSort:
+    """The points sorted by cell, for the sorted spreadings: each point binned into the cell that
+    holds it (a padding of ibk.BIN_PAD cells around the grid, so every cell whose points reach a face
+    has a bin; z fastest) with the bins' counts, a radix sort of (bin, point), and the points'
+    weights in that order (``sorted_weights``: the windows of faces c - 2 .. c + 3 of their cell c).
+    The bin arrays take 4 bytes a cell (of the padded grid), the point arrays 16 bytes and 57 words
+    a point, made on the first call with a new count."""
+
+    REAL = {wp.vec3f: wp.float32, wp.vec3d: wp.float64}
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
+        self.kernel = kernel
+        self.device = device
+        self.origin = wp.vec3d(*grid.origin_cm)
+        self.inv_h = wp.float64(1.0 / grid.h_cm)
+        self.launches = launches
+        self.bins = wp.vec3i(*(n + 2 * ibk.BIN_PAD for n in grid.shape))
+        n_bins = int(np.prod([n + 2 * ibk.BIN_PAD for n in grid.shape]))
+        self.sort_bits = n_bins.bit_length()  # the keys run to n_bins (the discard bin)
+        self.counts = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
+        self._sorts = {}
+
+    def sort(self, positions: wp.array) -> PointSort:
+        """Bins, counts, sort and the weights in cell order (into arrays kept for the next call)."""
+        n = positions.shape[0]
+        real = self.REAL[positions.dtype]
+        if (n, real) not in self._sorts:
+            self._sorts[n, real] = PointSort(wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort: 2n
+                                             wp.zeros(2 * n, dtype=wp.int32, device=self.device),
+                                             wp.zeros((3, 18, n), dtype=real, device=self.device),
+                                             wp.zeros((3, n), dtype=real, device=self.device), self.bins, n)
+        sort = self._sorts[n, real]
+        self.counts.zero_()
+        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, sort.keys, sort.order,
+                                                 self.counts])
+        wp.utils.radix_sort_pairs(sort.keys, sort.order, n, end_bit=self.sort_bits)
+        self.launches.launch(ibk.sorted_weights, (3, n), [positions, sort.order, self.origin, self.inv_h,
+                                                          self.kernel, sort.weights])
+        return sort
+
+    def set_values(self, sort: PointSort, forces: wp.array) -> None:
+        """sort.values = F_a / h^3 of each point in cell order."""
+        self.launches.launch(ibk.sorted_values, (3, sort.count),
+                             [forces, sort.order, self.inv_h * self.inv_h * self.inv_h, sort.values])
+
+
+class GatherSpreading:
+    """Spreading by gathering: the points sorted by cell (``CellSort``), an exclusive scan of the
+    cells' counts into offsets, and the gather."""
+
+    # a thread's run of faces along z: on the GPU, enough threads for the card (104 x 104 x 256: 560k)
+    # while the 5 cells below and above the run that each thread also visits stay a small overhead;
+    # on the CPU, whose threads run one after another, the whole column
+    FACES_PER_THREAD_CUDA = 16
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches,
+                 faces_per_thread: int | None = None):
+        self.kernel = kernel
+        self.launches = launches
+        self.cells = CellSort(grid, kernel, device, launches)
+        self.offsets = wp.zeros_like(self.cells.counts)
+        self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
+        if faces_per_thread is None:
+            faces_per_thread = self.FACES_PER_THREAD_CUDA if wp.get_device(device).is_cuda else self._faces[2]
+        self.set_faces_per_thread(faces_per_thread)
+
+    def set_faces_per_thread(self, faces: int, y_first: bool = False) -> None:
+        """A thread's run of faces along z, and whether consecutive threads take the same run of the
+        columns along y (True) or the runs of one column (False, the default)."""
+        self.faces_per_thread = int(faces)
+        self.y_first = int(bool(y_first))
+        self.threads = wp.vec3i(self._faces[0], self._faces[1], -(-self._faces[2] // self.faces_per_thread))
+        self.launch_dim = (3, self._faces[0] * self._faces[1] * int(self.threads[2]))
+
+    def spread(self, sort: PointSort, forces: wp.array, force_density) -> None:
+        self.cells.set_values(sort, forces)
+        wp.utils.array_scan(self.cells.counts, self.offsets, inclusive=False)
+        # the run length and order are set by name at every launch: two run lengths can share a launch
+        # size (and so a recorded launch)
+        self.launches.launch(ibk.spread_gather, self.launch_dim,
+                             [sort.weights, sort.values, self.offsets, sort.bins, self.kernel, self.faces_per_thread,
+                              self.threads, self.y_first, *force_density],
+                             faces_per_thread=self.faces_per_thread, threads=self.threads, y_first=self.y_first)
+
+
+class ChunkedSpreading:
+    """Atomic spreading with the contributions summed in registers first: the points sorted by cell
+    (``CellSort``), then one thread per (chunk of ibk.CHUNK sorted points, component, x face of their
+    window) adds one atomic a nonzero face of its window (``spread_chunked``)."""
+
+    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
+        self.launches = launches
+        self.cells = CellSort(grid, kernel, device, launches)
+
+    def spread(self, sort: PointSort, forces: wp.array, force_density) -> None:
+        self.cells.set_values(sort, forces)
+        self.launches.launch(ibk.spread_chunked, (-(-sort.count // ibk.CHUNK), 3, 6),
+                             [sort.weights, sort.values, sort.keys, sort.count, sort.bins, *force_density])
