@@ -121,9 +121,15 @@ def copy_of(run: Path, tmp_path: Path) -> Path:
 
 
 def assert_same_datasets(path: Path, expected_path: Path) -> None:
+    """Every dataset, also those in groups (fields.h5's xdmf/ copies), and no other."""
+    def datasets(h5):
+        names = []
+        h5.visititems(lambda name, item: names.append(name) if isinstance(item, h5py.Dataset) else None)
+        return names
+
     with h5py.File(path) as f, h5py.File(expected_path) as g:
-        assert set(f) == set(g), path.name
-        for name in g:
+        assert set(datasets(f)) == set(datasets(g)), path.name
+        for name in datasets(g):
             a, b = f[name][()], g[name][()]
             assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), f"{path.name} {name}"
 

@@ -65,6 +65,10 @@ class FluidBoundary:
     def cell_flags(self, shape) -> np.ndarray:
         return self.flags if self.flags is not None else cell_flags(np.ones(shape, dtype=bool))
 
+    def solid_cells(self, shape) -> np.ndarray:
+        """Which cells are solid (not FLUID): the wall outside the lumen, as the outputs mask it."""
+        return (self.cell_flags(shape) & FLUID) == 0
+
     @classmethod
     def from_config(cls, grid: Grid, boundary: BoundaryConfig, damping: DampingConfig,
                     density_g_cm3: float, dt_s: float, tube_radius_cm=None) -> "FluidBoundary":

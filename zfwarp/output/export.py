@@ -37,12 +37,13 @@ def export_vtk(run_dir: str | Path) -> int:
         grid = Grid(tuple(int(n) for n in f.attrs["cells"]), float(f.attrs["h_cm"]),
                     tuple(float(x) for x in f.attrs["origin_cm"]))
         times = f["t_s"][...]
+        solid = f["solid_cells"][...] if "solid_cells" in f else None
         model = structure_model_of(run_dir) if "points_cm" in f else None
         fluid = VTKSeries(run_dir / "vtk", "fluid")
         structure = VTKSeries(run_dir / "vtk", "structure") if model is not None else None
         for s, t in enumerate(times):
             fluid.add(float(t), fluid_image(grid, *(f[name][s].astype(float) for name in
-                                                   ("u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2"))))
+                                                   ("u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2")), solid))
             if structure is not None:
                 structure.add(float(t), structure_polydata(model, f["points_cm"][s].astype(float)))
     return len(times)

@@ -69,6 +69,11 @@ class SnapshotRecorder:
         self._file.flush()
 
     @property
+    def file(self):
+        """The open h5py.File, for a writer that adds its own datasets beside the snapshots."""
+        return self._file
+
+    @property
     def count(self) -> int:
         return self._t.shape[0]
 

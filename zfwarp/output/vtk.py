@@ -91,9 +91,10 @@ def cell_centred_velocity(grid, u, v, w) -> np.ndarray:
                     axis=-1)
 
 
-def fluid_image(grid, u, v, w, p):
+def fluid_image(grid, u, v, w, p, solid=None):
     """The fluid as ImageData over the grid's cells: cell data velocity_cm_s (faces averaged to the
-    centres), speed_cm_s and pressure_dyn_cm2."""
+    centres), speed_cm_s and pressure_dyn_cm2, and with ``solid`` ((nx, ny, nz), nonzero outside the
+    lumen) the uint8 mask solid (1 solid, 0 fluid)."""
     import pyvista as pv
     if p.shape != grid.shape:
         raise ValueError(f"pressure: shape {p.shape}, expected {grid.shape}")
@@ -104,4 +105,8 @@ def fluid_image(grid, u, v, w, p):
     image.cell_data["velocity_cm_s"] = velocity.reshape(-1, 3, order="F")
     image.cell_data["speed_cm_s"] = np.linalg.norm(velocity, axis=-1).ravel(order="F")
     image.cell_data["pressure_dyn_cm2"] = np.asarray(p, dtype=float).ravel(order="F")
+    if solid is not None:
+        if np.shape(solid) != grid.shape:
+            raise ValueError(f"solid: shape {np.shape(solid)}, expected {grid.shape}")
+        image.cell_data["solid"] = (np.asarray(solid) != 0).astype(np.uint8).ravel(order="F")
     return image

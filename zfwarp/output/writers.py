@@ -18,6 +18,7 @@ from .checkpoint import write_checkpoint
 from .snapshots import SnapshotRecorder
 from .summary import series_attrs
 from .timeseries import TimeseriesWriter
+from .xdmf import XdmfFields
 
 # the time series; its first column is the key a resume cuts the rows after the checkpoint on
 COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
@@ -103,7 +104,8 @@ class StructureRecorder(Writer):
 
 class FieldRecorder(Writer):
     """The fluid's velocity and pressure and all points every ``schedule`` from ``from_s`` on
-    (fields.h5, float32)."""
+    (fields.h5, float32), with the solid cells once (``solid_cells``, where the scene has any) and
+    fields.xmf beside it, rewritten after every snapshot so ParaView opens the run at any time."""
 
     def __init__(self, model, path: Path, schedule, attrs: dict, from_s: float = 0.0,
                  resume_after_s: float | None = None):
@@ -112,15 +114,25 @@ class FieldRecorder(Writer):
         grid = model.fluid.grid
         shapes = {"u_cm_s": grid.face_shape(0), "v_cm_s": grid.face_shape(1), "w_cm_s": grid.face_shape(2),
                   "p_dyn_cm2": grid.shape}
+        links = None
         if model.integrator is not None:
             shapes["points_cm"] = (model.structure.n_points, 3)
-        self.snapshots = SnapshotRecorder(path, shapes, "f4", None,
+            links = model.structure_model.link_ends
+        solid = model.fluid.boundary.solid_cells(grid.shape)
+        solid = solid if solid.any() else None
+        constants = None if solid is None else {"solid_cells": solid.astype(np.uint8)}
+        self.snapshots = SnapshotRecorder(path, shapes, "f4", constants,
                                           {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm,
                                            "cells": grid.shape}, resume_after=resume_after_s)
+        self.xdmf = XdmfFields(self.snapshots.file, Path(path).with_suffix(".xmf"), grid, solid, links)
 
     def __call__(self, sim) -> None:
         if sim.model.step_count >= self.from_step:
-            self.snapshots.add(sim.model.time_s, **sim.model.state_arrays())
+            arrays = sim.model.state_arrays()
+            self.xdmf.add(self.snapshots.count, arrays["u_cm_s"], arrays["v_cm_s"], arrays["w_cm_s"],
+                          arrays["p_dyn_cm2"], arrays.get("points_cm"))
+            self.snapshots.add(sim.model.time_s, **arrays)
+            self.xdmf.write()
 
     def state(self) -> dict[str, int]:
         return {"every_fields": self.schedule.steps}
