@@ -65,11 +65,13 @@ def test_two_steps_round_trip(tmp_path, model):
     assert np.array_equal(poly.lines.reshape(-1, 3)[:, 1:], model.link_ends)
     assert np.array_equal(poly.point_data["layer"], model.point_layer)
     assert np.array_equal(poly.point_data["jk"], model.point_jk)
-    assert np.array_equal(poly.cell_data["direction"], model.link_direction)
-    assert np.array_equal(poly.cell_data["tension_dyn"], model.link_tension(moved))
+    links = slice(model.n_links)  # the cells are the links, then the leaflet quads
+    assert np.array_equal(poly.cell_data["direction"][links], model.link_direction)
+    assert np.array_equal(poly.cell_data["tension_dyn"][links], model.link_tension(moved))
     mech = leaflet_mechanics(model, moved)
-    assert np.array_equal(poly.cell_data["stretch"], mech["link_stretch"])
-    assert np.array_equal(poly.cell_data["stress_dyn_cm2"], mech["link_stress_dyn_cm2"], equal_nan=True)
+    assert np.array_equal(poly.cell_data["stretch"][links], mech["link_stretch"])
+    assert np.array_equal(poly.cell_data["stress_dyn_cm2"][links], mech["link_stress_dyn_cm2"], equal_nan=True)
+    assert (poly.cell_data["direction"][model.n_links:] == -1).all() and poly.n_lines == model.n_links
     grid_points = mech["grid_points"].ravel()
     assert np.array_equal(poly.point_data["modulus_circ_dyn_cm2"][grid_points], mech["modulus_circ_dyn_cm2"].ravel(),
                           equal_nan=True)
@@ -89,3 +91,52 @@ def test_a_series_continues_and_bad_input_is_refused(tmp_path, model):
         fluid_image(grid, u, v, w[..., :-1], p)
     with pytest.raises(TypeError, match="PolyData or ImageData"):
         resumed.add(0.3, np.zeros(3))
+
+
+def test_the_leaflets_are_a_surface_of_quads_carrying_the_mechanics(tmp_path, model):
+    """At the built (unloaded) state: N (K - 1) quads a layer, each the (j, k) grid's cell of one layer,
+    none degenerate, with layer 0's stretch and stress on its corners. The area VTK measures (a quad's
+    projection on its mean plane) is that of each layer's grid computed here from its (j, k) indices,
+    and within 3% of the grid's area as triangles (which follow the warp of the quads beside the
+    commissure posts: 1.4% less at N = 12); layer 0's is the tissue area the point masses use."""
+    from zfwarp.valve.model import leaflet_tissue_volume_cm3
+
+    path = VTKSeries(tmp_path, "structure").add(0.0, structure_polydata(model, model.points_cm))
+    poly = pv.read(path)
+    n, kk, layers = (int(model.metadata[key]) for key in ("n_circumferential", "n_radial", "n_layers"))
+    quads = poly.regular_faces
+    assert quads.shape == (layers * n * (kk - 1), 4) and poly.n_cells == model.n_links + len(quads)
+    assert np.array_equal(poly.lines.reshape(-1, 3)[:, 1:], model.link_ends)  # the lines are kept
+    layer = model.point_layer[quads]
+    assert (layer == layer[:, :1]).all() and sorted(np.unique(layer)) == list(range(layers))
+    jk = model.point_jk[quads]
+    assert (jk >= 0).all() and (model.point_kind[quads] == 0).all()
+    assert ((jk[..., 0] - jk[:, :1, 0]) % n == [0, 1, 1, 0]).all() and (jk[..., 1] - jk[:, :1, 1] == [0, 0, 1, 1]).all()
+
+    surface = pv.PolyData(poly.points, faces=poly.faces)
+    area = surface.compute_cell_sizes(length=False, volume=False).cell_data["Area"]
+    normals = surface.compute_normals(cell_normals=True, point_normals=False, auto_orient_normals=False,
+                                      consistent_normals=False, split_vertices=False).cell_data["Normals"]
+    assert area.min() > 1e-2 * np.median(area) and np.allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+    x = model.points_cm
+    for c in range(layers):
+        on = (model.point_layer == c) & (model.point_jk[:, 0] >= 0) & (model.point_kind == 0)
+        ids = np.flatnonzero(on)[np.lexsort(model.point_jk[on].T[::-1])]   # j-major: (N, K) grid order
+        g = x[ids].reshape(n, kk, 3)
+        a, b = g[:, :-1], np.roll(g, -1, axis=0)[:, :-1]
+        d, e = np.roll(g, -1, axis=0)[:, 1:], g[:, 1:]
+        projected = 0.5 * np.linalg.norm(np.cross(d - a, e - b), axis=-1).sum()
+        triangles = 0.5 * (np.linalg.norm(np.cross(b - a, d - a), axis=-1)
+                           + np.linalg.norm(np.cross(d - a, e - a), axis=-1)).sum()
+        measured = area[layer[:, 0] == c].sum()
+        assert measured == pytest.approx(projected, rel=1e-9) and measured == pytest.approx(triangles, rel=3e-2)
+        if c == 0:
+            assert leaflet_tissue_volume_cm3(model, 1.0) == pytest.approx(projected, rel=1e-9)
+
+    mech = leaflet_mechanics(model, x)
+    corners = np.unique(quads[layer[:, 0] == 0])
+    assert np.array_equal(np.sort(corners), np.sort(mech["grid_points"].ravel()))
+    for name in ("stretch_circ", "stress_circ_dyn_cm2", "stretch_radial", "stress_radial_dyn_cm2"):
+        values = poly.point_data[name][mech["grid_points"]]
+        assert np.array_equal(values, mech[name], equal_nan=True) and np.isfinite(values).mean() > 0.5, name

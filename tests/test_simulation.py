@@ -222,18 +222,21 @@ def test_a_scene_finds_its_waveform_from_any_working_directory(tmp_path, monkeyp
 
 
 def test_leaflet_tissue_volume_is_the_area_of_layer_ones_grid_times_the_thickness():
-    """A flat 4 x 5 grid of points 2 um x 3 um apart (plus a second layer and a tube point that must
-    not count): area 3 x 4 cells of 6 um^2 = 72 um^2."""
+    """A band of 8 x 5 points around a circle of radius 10 um, rows 3 um apart, j periodic as around
+    the annulus (plus a second layer and a tube point that must not count): 8 x 4 rectangles of the
+    chord 2 r sin(pi / 8) by 3 um."""
     from types import SimpleNamespace
 
     from zfwarp.valve.model import leaflet_tissue_volume_cm3
     from zfwarp.valve.model import KIND_LEAFLET, KIND_TUBE
 
-    j, k = np.meshgrid(np.arange(4), np.arange(5), indexing="ij")
+    j, k = np.meshgrid(np.arange(8), np.arange(5), indexing="ij")
     jk = np.stack([j.ravel(), k.ravel()], axis=1)
-    flat = np.stack([2e-4 * jk[:, 0], 3e-4 * jk[:, 1], np.zeros(len(jk))], axis=1)
-    model = SimpleNamespace(points_cm=np.concatenate([flat, flat + [0, 0, 1e-4], [[1.0, 1.0, 1.0]]]),
+    theta = 2 * np.pi * jk[:, 0] / 8
+    band = np.stack([1e-3 * np.cos(theta), 1e-3 * np.sin(theta), 3e-4 * jk[:, 1]], axis=1)
+    model = SimpleNamespace(points_cm=np.concatenate([band, 1.5 * band, [[1.0, 1.0, 1.0]]]),
                             point_jk=np.concatenate([jk, jk, [[-1, -1]]]),
-                            point_layer=np.concatenate([np.zeros(20, int), np.ones(20, int), [-1]]),
-                            point_kind=np.concatenate([np.full(40, KIND_LEAFLET), [KIND_TUBE]]))
-    assert leaflet_tissue_volume_cm3(model, 6.0e-4) == pytest.approx(72e-8 * 6.0e-4, rel=1e-12)
+                            point_layer=np.concatenate([np.zeros(40, int), np.ones(40, int), [-1]]),
+                            point_kind=np.concatenate([np.full(80, KIND_LEAFLET), [KIND_TUBE]]))
+    area = 32 * 2e-3 * np.sin(np.pi / 8) * 3e-4
+    assert leaflet_tissue_volume_cm3(model, 6.0e-4) == pytest.approx(area * 6.0e-4, rel=1e-12)

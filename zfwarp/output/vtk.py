@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import leaflet_mechanics
+from ..valve.model import leaflet_quads
 
 MECHANICS_POINT_FIELDS = ("stretch_circ", "stretch_radial", "stress_circ_dyn_cm2", "stress_radial_dyn_cm2",
                           "modulus_circ_dyn_cm2", "modulus_radial_dyn_cm2")
@@ -56,17 +57,21 @@ def read_pvd(path: str | Path) -> list[tuple[float, str]]:
 
 
 def structure_polydata(model, positions_cm: np.ndarray, layer: int = 0, thickness_cm: float | None = None):
-    """The structure's links as lines at the given positions (cm).
+    """The structure's links as lines and the leaflet layers' (j, k) grids as quads (``leaflet_quads``:
+    N (K - 1) a layer, j periodic) at the given positions (cm).
 
     Point data: layer, kind, jk (the leaflet grid indices, -1 elsewhere) and the leaflet mechanics of
     ``layer`` per grid point (NaN elsewhere and where undefined). Cell data per link: direction, tension_dyn,
-    stretch (L / R), stress_dyn_cm2 and modulus_dyn_cm2 (NaN off the fibres of ``layer``).
+    stretch (L / R), stress_dyn_cm2 and modulus_dyn_cm2 (NaN off the fibres of ``layer``), and per quad
+    the same arrays as NaN (direction -1), since VTK keeps one cell-data array over lines and polygons.
     """
     import pyvista as pv
     x = np.asarray(positions_cm, dtype=float)
     mech = leaflet_mechanics(model, x, layer=layer, thickness_cm=thickness_cm)
     lines = np.hstack([np.full((model.n_links, 1), 2), model.link_ends]).astype(np.int64).ravel()
-    mesh = pv.PolyData(x, lines=lines)
+    quads = leaflet_quads(model)
+    faces = np.hstack([np.full((len(quads), 1), 4), quads]).astype(np.int64).ravel()
+    mesh = pv.PolyData(x, lines=lines, faces=faces)
     mesh.point_data["layer"] = model.point_layer
     mesh.point_data["kind"] = model.point_kind
     mesh.point_data["jk"] = model.point_jk
@@ -74,11 +79,13 @@ def structure_polydata(model, positions_cm: np.ndarray, layer: int = 0, thicknes
         values = np.full(model.n_points, np.nan)
         values[mech["grid_points"].ravel()] = mech[name].ravel()
         mesh.point_data[name] = values
-    mesh.cell_data["direction"] = model.link_direction
-    mesh.cell_data["tension_dyn"] = model.link_tension(x)
-    mesh.cell_data["stretch"] = mech["link_stretch"]
-    mesh.cell_data["stress_dyn_cm2"] = mech["link_stress_dyn_cm2"]
-    mesh.cell_data["modulus_dyn_cm2"] = mech["link_modulus_dyn_cm2"]
+    # VTK numbers a PolyData's cells lines first, then polygons
+    no_quads = np.full(len(quads), np.nan)
+    mesh.cell_data["direction"] = np.concatenate([model.link_direction, np.full(len(quads), -1)])
+    mesh.cell_data["tension_dyn"] = np.concatenate([model.link_tension(x), no_quads])
+    mesh.cell_data["stretch"] = np.concatenate([mech["link_stretch"], no_quads])
+    mesh.cell_data["stress_dyn_cm2"] = np.concatenate([mech["link_stress_dyn_cm2"], no_quads])
+    mesh.cell_data["modulus_dyn_cm2"] = np.concatenate([mech["link_modulus_dyn_cm2"], no_quads])
     return mesh
 
 
