@@ -14,7 +14,7 @@ import numpy as np
 from .errors import ZfwarpError
 from .units import ML_PER_NL, ML_PER_UL
 from .valve.constitutive import StressEstimate
-from .valve.model import DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, KIND_LEAFLET
+from .valve.model import DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, leaflet_layer_grid
 
 # The paper's FSI results (second cycle, fine scene: the paper's results section and its table). Mechanics: diastole, layer 1.
 PAPER_VALUES = {
@@ -148,21 +148,6 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
 
 # --- leaflet mechanics -------------------------------------------------------------------------------
 
-def _layer_grid(model, layer: int) -> np.ndarray:
-    """(N, K) model point ids of the (j, k) grid points of one leaflet layer."""
-    jk = model.point_jk
-    on = (model.point_layer == layer) & (model.point_kind == KIND_LEAFLET) & (jk[:, 0] >= 0)
-    if not on.any():
-        raise AnalysisError(f"the structure has no leaflet grid points in layer {layer}")
-    ids = np.flatnonzero(on)
-    n, kk = jk[ids, 0].max() + 1, jk[ids, 1].max() + 1
-    if len(ids) != n * kk:
-        raise AnalysisError(f"layer {layer}: {len(ids)} grid points do not fill an {n} x {kk} grid")
-    grid = np.empty((n, kk), dtype=np.int64)
-    grid[jk[ids, 0], jk[ids, 1]] = ids
-    return grid
-
-
 def _fibres(model, layer: int, grid: np.ndarray):
     """The grid links of one layer, each the chain of pieces split_long_links made of it.
 
@@ -231,7 +216,10 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
     NaN where no fibre of the direction meets the point (the builder's estimator has 0 there).
     """
     x = np.asarray(positions_cm, dtype=float)
-    grid = _layer_grid(model, layer)
+    try:
+        grid = leaflet_layer_grid(model, layer)
+    except ValueError as err:
+        raise AnalysisError(str(err)) from None
     n_layers = int(model.metadata.get("n_layers", model.point_layer.max() + 1))
     t_layer = (thickness_cm if thickness_cm is not None else _leaflet_thickness_cm(model, n_layers)) / n_layers
     pieces, fibre, fibre_ends = _fibres(model, layer, grid)

@@ -61,35 +61,41 @@ class StructureModel:
         return np.where(self.link_law == LAW_LINEAR, self.link_kappa_dyn * strain, expo)
 
 
+def leaflet_layer_grid(model: StructureModel, layer: int) -> np.ndarray:
+    """(N, K) point ids of the (j, k) grid points of one leaflet layer."""
+    jk = model.point_jk
+    on = (model.point_layer == layer) & (model.point_kind == KIND_LEAFLET) & (jk[:, 0] >= 0)
+    if not on.any():
+        raise ValueError(f"the structure has no leaflet grid points in layer {layer}")
+    ids = np.flatnonzero(on)
+    n, kk = jk[ids, 0].max() + 1, jk[ids, 1].max() + 1
+    if len(ids) != n * kk:
+        raise ValueError(f"layer {layer}: {len(ids)} grid points do not fill an {n} x {kk} grid")
+    grid = np.empty((n, kk), dtype=np.int64)
+    grid[jk[ids, 0], jk[ids, 1]] = ids
+    return grid
+
+
 def leaflet_quads(model: StructureModel) -> np.ndarray:
     """(q, 4) point ids: the quads of every leaflet layer's (j, k) grid, (j, k), (j + 1, k), (j + 1, k + 1),
     (j, k + 1) with j periodic around the annulus, layer by layer; N (K - 1) a layer."""
     on_grid = (model.point_kind == KIND_LEAFLET) & (model.point_jk[:, 0] >= 0)
     quads = []
     for layer in np.unique(model.point_layer[on_grid]):
-        ids = np.flatnonzero(on_grid & (model.point_layer == layer))
-        j, k = model.point_jk[ids].T
-        n, kk = j.max() + 1, k.max() + 1
-        if len(ids) != n * kk:
-            raise ValueError(f"leaflet layer {layer}: {len(ids)} grid points do not fill an {n} x {kk} grid")
-        grid = np.empty((n, kk), dtype=np.int64)
-        grid[j, k] = ids
-        corner = grid[:, :-1], np.roll(grid, -1, axis=0)[:, :-1], np.roll(grid, -1, axis=0)[:, 1:], grid[:, 1:]
-        quads.append(np.stack(corner, axis=-1).reshape(-1, 4))
+        grid = leaflet_layer_grid(model, layer)
+        after = np.roll(grid, -1, axis=0)
+        quads.append(np.stack([grid[:, :-1], after[:, :-1], after[:, 1:], grid[:, 1:]], axis=-1).reshape(-1, 4))
     return np.concatenate(quads) if quads else np.zeros((0, 4), dtype=np.int64)
-
-
-def quad_areas_cm2(x: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Area of each quad at positions x: half the norm of its diagonals' cross product (a warped quad's
-    projection on its mean plane)."""
-    return 0.5 * np.linalg.norm(np.cross(x[quads[:, 2]] - x[quads[:, 0]], x[quads[:, 3]] - x[quads[:, 1]]), axis=1)
 
 
 def leaflet_tissue_volume_cm3(model: StructureModel, thickness_cm: float) -> float:
     """Leaflet area (the quads of layer 0's (j, k) grid at the open configuration) x thickness."""
     quads = leaflet_quads(model)
-    layer0 = quads[model.point_layer[quads[:, 0]] == 0]
-    return float(quad_areas_cm2(model.points_cm, layer0).sum()) * thickness_cm
+    q = quads[model.point_layer[quads[:, 0]] == 0]
+    x = model.points_cm
+    # half the diagonals' cross product: a warped quad's area projected on its mean plane (as VTK measures it)
+    area = 0.5 * np.linalg.norm(np.cross(x[q[:, 2]] - x[q[:, 0]], x[q[:, 3]] - x[q[:, 1]]), axis=1).sum()
+    return float(area) * thickness_cm
 
 
 def _array_fields():
