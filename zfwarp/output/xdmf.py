@@ -1,6 +1,6 @@
 """fields.xmf: an XDMF description of fields.h5 that ParaView (its Xdmf3 and XDMF readers) and VisIt
-open directly, written with h5py and plain XML, so a run on any machine (the GPU ones have no
-pyvista) leaves a file ParaView opens while the run goes or after it stopped early.
+open directly, written with h5py and plain XML, so a run also where pyvista is not installed leaves
+a file ParaView opens while the run goes or after it stopped early.
 
 Layout. fields.h5 keeps the solver's arrays as (s, nx, ny, nz) in C order, z varying fastest, and the
 velocity on the faces. An XDMF structured mesh is read with its last index varying fastest along
