@@ -13,7 +13,7 @@ from zfwarp.analysis import PAPER_VALUES, cycle_metrics
 from zfwarp.boundary import reconstruction, surrogate
 
 ROOT = Path(__file__).resolve().parents[1]
-CPU_RUN = ROOT / "benchmarks/results/2026-12-13-cpu-valve"
+CPU_RUN = ROOT / "benchmarks/results/default_scene_uncalibrated_waveform-cpu-2026-12-13"
 
 
 def test_fit_recovers_a_known_valve_law():

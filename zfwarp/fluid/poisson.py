@@ -37,7 +37,7 @@ from ..kernels.mac import FLUID
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
 # Cells each CUDA thread of the CG kernels handles. Measured on an H100, 104 x 104 x 256 float32
-# (benchmarks/results/2026-12-13-h100-ib): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
+# (benchmarks/results/cg_cells_per_thread_ib_kernels-h100-2026-12-13): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
 DEFAULT_CELLS_PER_THREAD_CUDA = 8
 # On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md) every count above 1 was
 # faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
