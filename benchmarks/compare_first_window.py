@@ -3,7 +3,7 @@ backflow, peak gradient, P_Ao max, the largest speed, and the relative L2 differ
 
     python benchmarks/compare_first_window.py A/timeseries.h5 B/timeseries.h5 [--end-s 0.15] [--forward-end-s 0.12]
 
-For example the coarse scene with the tube as solid cells against the IB tube (docs/accuracy.md).
+For example the coarse scene with the tube as solid cells against the IB tube (docs/studies.md).
 B is the reference of the L2 difference.
 """
 

@@ -1,5 +1,5 @@
 """Continue a run from one of its checkpoints with another time step, to tell a time-step
-instability from a state that fails at any dt (docs/accuracy.md, "the authors' RCR start-up"):
+instability from a state that fails at any dt (docs/studies.md, "The largest stable dt"):
 
     python benchmarks/continue_with_dt.py RUN_DIR/checkpoint_000055000.h5 --config SCENE --dt 4e-6 --until 0.5
 

@@ -3,7 +3,7 @@
     python -m zfwarp.study STUDY.toml [--out DIR] [--add-run [LABEL=]DIR ...] [--reference LABEL]
                            [--workers N | --scheduler ADDRESS | --gpus N] [--overwrite] [--chart-only | --write-scenes]
 
-An accuracy study (docs/accuracy.md) runs every variant of a base scene over a measurement window
+An accuracy study (docs/studies.md) runs every variant of a base scene over a measurement window
 and writes DIR/study.csv and DIR/study.json (per run: device, wall time, ms/step, the window's
 flows, volumes and pressures, their differences from the reference, the relative L2 error of the
 valve flow Q(t) against the reference, and the run that dominates it, if any) and DIR/study.png
@@ -30,7 +30,7 @@ from .study_spec import RESULTS_FILE, load_study, stored_rows
 
 def _parse(argv):
     parser = command_parser("zfwarp study", __doc__, "zfwarp study STUDY.toml --out study --serial")
-    parser.add_argument("study", type=Path, help="study file (TOML; see docs/accuracy.md)")
+    parser.add_argument("study", type=Path, help="study file (TOML; see docs/studies.md)")
     parser.add_argument("--out", type=Path, help="output directory (default runs/study-<study file name>)")
     parser.add_argument("--add-run", action="append", default=[], metavar="[LABEL=]DIR",
                         help="a run directory made elsewhere (e.g. on a GPU), joined to the table and chart")

@@ -1,4 +1,4 @@
-"""What a study measures (docs/accuracy.md): window metrics of a run, the flow waveform's relative
+"""What a study measures (docs/studies.md): window metrics of a run, the flow waveform's relative
 L2 error against the reference, which runs are dominated, and the bisection for the largest stable dt.
 numpy only, so that the tests can feed it synthetic series and fake runners.
 """

@@ -1,4 +1,4 @@
-"""What a Dask worker runs for a study (docs/accuracy.md): one simulate, or one point's bisection.
+"""What a Dask worker runs for a study (docs/studies.md): one simulate, or one point's bisection.
 
 A run is ``python -m zfwarp.simulate`` in its own process (it owns its device; a crash takes only it
 down). Its status: ``ok`` (exit 0), ``unstable`` (exit 3: the run stopped itself), ``failed``

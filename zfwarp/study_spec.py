@@ -1,4 +1,4 @@
-"""Study files: accuracy against cost, or the largest stable time step (docs/accuracy.md).
+"""Study files: accuracy against cost, or the largest stable time step (docs/studies.md).
 
 An accuracy study (``kind = "accuracy"``, the default)::
 
