@@ -17,7 +17,7 @@ PARAMS = derive_rcr_parameters(**PAPER_INPUTS)
 
 
 def test_derived_values_match_the_authors_script():
-    # fsi.md section 5: R_p = 1.3769e5, R_d = 2.1190e6 dyn s/cm^5, C = 1.0029e-7 cm^5/dyn, to 0.1 %.
+    # the authors' script: R_p = 1.3769e5, R_d = 2.1190e6 dyn s/cm^5, C = 1.0029e-7 cm^5/dyn, to 0.1 %.
     assert PARAMS.r_p_dyn_s_cm5 == pytest.approx(1.3769e5, rel=1e-3)
     assert PARAMS.r_d_dyn_s_cm5 == pytest.approx(2.1190e6, rel=1e-3)
     assert PARAMS.c_cm5_dyn == pytest.approx(1.0029e-7, rel=1e-3)

@@ -1,4 +1,4 @@
-"""The constructed valve against the paper's and the authors' code's numbers (model.md 2-3).
+"""The constructed valve against the paper's and the authors' code's numbers.
 
 The authors' MATLAB code, run at N = 192, gives a free edge of 571.0 um, a height of 169.3 um and
 mean tangent moduli 4.52e6 / 4.02e4 dyn/cm^2; at N = 384: moduli 4.12e6 / 3.94e4 and stresses

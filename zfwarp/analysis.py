@@ -1,4 +1,4 @@
-"""What a valve run reports (fsi.md 7, the paper's Results): cycle metrics from the sampled time series,
+"""What a valve run reports (the paper's Results): cycle metrics from the sampled time series,
 leaflet mechanics from the structure, and the paper's values to compare with. numpy only.
 
 Time series are piecewise linear between samples: windows are cut at interpolated instants and

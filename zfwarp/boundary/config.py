@@ -17,7 +17,7 @@ from .waveform import FourierWaveform, load_waveform
 
 @dataclass(frozen=True)
 class InletConfig:
-    """Scene block ``[inlet]``: the ventricular pressure P_V(t) (fsi.md section 6)."""
+    """Scene block ``[inlet]``: the ventricular pressure P_V(t)."""
 
     waveform_file: str = option("ventricular_pressure_calibrated.csv",
                                 doc="CSV trace (t_s, p_mmhg) or the authors' Fourier coefficient file; a "
@@ -42,7 +42,7 @@ class InletConfig:
 
 @dataclass(frozen=True)
 class OutletConfig:
-    """Scene block ``[outlet]``: the three-element Windkessel (fsi.md section 5).
+    """Scene block ``[outlet]``: the three-element Windkessel.
 
     ``parameters = "derived"`` (default) computes R_p, C, R_d from the data fields by the authors'
     method; ``"given"`` takes r_p / c / r_d as they are.

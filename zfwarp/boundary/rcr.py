@@ -1,4 +1,4 @@
-"""The outlet: a three-element Windkessel (RCR) network, integrated on the host (fsi.md section 5).
+"""The outlet: a three-element Windkessel (RCR) network, integrated on the host.
 
 The network: the outlet flux Q (ml/s = cm^3/s) passes a proximal resistance R_p into a node at
 pressure P_wk, which a capacitance C (compliance of the distal vessels) and a distal resistance R_d
@@ -42,7 +42,7 @@ from ..units import dyn_cm2_to_mmhg, mmhg_to_dyn_cm2
 #: The authors' inputs to their parameter script (spec README, "Known inconsistencies").
 PAPER_INPUTS = dict(p_min_mmhg=0.8349, p_max_mmhg=2.0820, p_mean_mmhg=1.3912, q_mean_ml_s=8.2187e-4,
                     beat_s=0.323651, ratio=77.0 / 1185.0, tau_fraction=0.6)
-#: The values the authors' script gives for those inputs (fsi.md section 5).
+#: The values the authors' script gives for those inputs.
 AUTHORS_SCRIPT_VALUES = dict(r_p_dyn_s_cm5=1.3769e5, r_d_dyn_s_cm5=2.1190e6, c_cm5_dyn=1.0029e-7)
 #: The values printed in the paper's appendix.
 PAPER_PRINTED_VALUES = dict(r_p_dyn_s_cm5=1.3e4, r_d_dyn_s_cm5=2.1e6, c_cm5_dyn=1.0e-7, ratio=0.065)
@@ -76,7 +76,7 @@ class RCRParameters:
 
 def derive_rcr_parameters(p_min_mmhg: float, p_max_mmhg: float, p_mean_mmhg: float, q_mean_ml_s: float,
                           beat_s: float, ratio: float, tau_fraction: float) -> RCRParameters:
-    """The authors' method (Kaiser et al. 2020, fsi.md section 5).
+    """The authors' method (Kaiser et al. 2020).
 
     R_total = P_mean / Q_mean splits as R_p = R_total ratio/(1+ratio), R_d = R_total/(1+ratio), with
     ratio = R_p/R_d; C is chosen so that a diastolic decay P_max exp(-t/(R_d C)) reaches P_min after

@@ -1,4 +1,4 @@
-"""A documented reconstruction of the zebrafish ventricular pressure (fsi.md section 6).
+"""A documented reconstruction of the zebrafish ventricular pressure.
 
 The digitized ventricular trace of Hu et al. 2001 (Anat. Rec. 264:1-12) that drove the paper's FSI
 is not published as data. This module builds a stand-in from what is published, and writes it as a

@@ -1,4 +1,4 @@
-"""The inlet: the ventricular pressure P_V(t) as a smoothed, periodic Fourier series (fsi.md section 6).
+"""The inlet: the ventricular pressure P_V(t) as a smoothed, periodic Fourier series.
 
 Pipeline (the authors' ``series_and_smooth.m``, done exactly instead of by quadrature):
 

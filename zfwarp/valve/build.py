@@ -19,7 +19,7 @@ from .model import KIND_LEAFLET, KIND_TUBE, StructureModel
 from .open_config import solve_open
 from .tube import build_tube
 
-# Reference values (model.md 2-3; README): the paper, and the authors' code run at N = 384 and 192.
+# Reference values (README): the paper, and the authors' code run at N = 384 and 192.
 PAPER = {"free_edge_length_um": 571.0, "leaflet_height_um": 169.0,
          "mean_tangent_modulus_circ": 2.83e6, "mean_tangent_modulus_radial": 1.16e5}
 AUTHORS_CODE = {

@@ -18,7 +18,7 @@ from ..units import CM_PER_UM, mmhg_to_dyn_cm2
 
 @dataclass(frozen=True)
 class ValveConfig:
-    """Scene block ``[valve]``: design-based elasticity of a bicuspid valve (model.md 1-5)."""
+    """Scene block ``[valve]``: design-based elasticity of a bicuspid valve."""
 
     n_leaflets: int = option(2, doc="number of leaflets (bicuspid, Sievers type 0; only the bicuspid open "
                              "configuration is built)", choices=(2,))
@@ -112,7 +112,7 @@ class ValveConfig:
 
 @dataclass(frozen=True)
 class TubeConfig:
-    """Scene block ``[tube]``: the cylindrical test chamber, Lagrangian (model.md 6)."""
+    """Scene block ``[tube]``: the cylindrical test chamber, Lagrangian."""
 
     z_min_cm: float = option(-0.03, doc="inlet end of the tube (cm)")
     z_max_cm: float = option(0.0975, doc="outlet end of the tube (cm)")

@@ -1,4 +1,4 @@
-"""The constitutive law derived from the loaded solution (model.md 3), and its stress estimator.
+"""The constitutive law derived from the loaded solution, and its stress estimator.
 
 Every link of the loaded valve carries the design tension du T(L). Prescribing the design stretch
 lambda* fixes its rest length R = L / lambda* and, through tau = kappa (exp(eta (L/R - 1)) - 1),
@@ -73,7 +73,7 @@ class StressEstimate:
 
 
 def estimate_stress(mesh: LeafletMesh, law: LeafletLaw, x: np.ndarray, thickness_cm: float) -> StressEstimate:
-    """The authors' estimator (``estimate_tangent_modulus_aortic_with_reference``), model.md 3.
+    """The authors' estimator (``estimate_tangent_modulus_aortic_with_reference``).
 
     At each point and direction: the mean over the links of that direction at the point (to j-1 and
     j+1, or to k-1 and k+1) of tau / (w t) and (d tau / d eps) / (w t), where w is half the sum of the

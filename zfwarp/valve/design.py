@@ -1,4 +1,4 @@
-"""The loaded (closed) valve: the design equilibrium of model.md 2, with the decreasing-tension law."""
+"""The loaded (closed) valve: the design equilibrium, with the decreasing-tension law."""
 
 from __future__ import annotations
 

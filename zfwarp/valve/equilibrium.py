@@ -1,6 +1,6 @@
 """Static equilibrium of a link network under pressure: residual, analytic Jacobian, Newton.
 
-The residual at every free point is (model.md 2)
+The residual at every free point is
 
     F = p m (X[j+1] - X[j-1]) x (X[k+1] - X[k-1]) + sum over links  f(L) (X_n - X) / L
 

@@ -1,4 +1,4 @@
-"""From the single-layer open valve to the FSI leaflets (model.md 5): layers, cross-layer springs,
+"""From the single-layer open valve to the FSI leaflets: layers, cross-layer springs,
 anchoring targets and the splitting of long links."""
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def leaflet_layers(cfg: ValveConfig, mesh: LeafletMesh, law: LeafletLaw, x_open:
 
 
 def split_long_links(parts: Parts, ds: float) -> Parts:
-    """Split a link of length L into n = floor(L / ds) collinear pieces where n >= 2 (model.md 5).
+    """Split a link of length L into n = floor(L / ds) collinear pieces where n >= 2.
 
     Each piece keeps the link's strain (rest length R / n) and its kappa: for the exponential law
     the tension depends on the strain only, and linear links carry k_rel, so k = k_rel / R_i.

@@ -1,4 +1,4 @@
-"""The leaflet parameter mesh (model.md 1): grid, annulus, posts, fixed points, initial guess.
+"""The leaflet parameter mesh: grid, annulus, posts, fixed points, initial guess.
 
 Points live on an (N, K) grid, j around the annulus (periodic) and k from annulus (0) to free edge
 (K - 1); point (j, k) has the flat index j K + k. Circumferential link (j, k) joins (j, k) to
@@ -61,7 +61,7 @@ class LeafletMesh:
         return np.stack([self.index(j[keep], k[keep]), self.index(j[keep], k[keep] + 1)], axis=1)
 
     def pressure_stencil(self, free: np.ndarray):
-        """For each free point: (point, j+1, j-1, k+1, k-1, m) of the discrete X_u x X_v (model.md 2).
+        """For each free point: (point, j+1, j-1, k+1, k-1, m) of the discrete X_u x X_v.
 
         A missing neighbour (past the free edge) is replaced by the point itself and m doubles.
         """

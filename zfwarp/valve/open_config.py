@@ -1,4 +1,4 @@
-"""The open, unloaded configuration (model.md 4): the FSI's initial positions.
+"""The open, unloaded configuration: the FSI's initial positions.
 
 The authors' route: hold the free edge at a constructed open position, put every column on the
 straight line from its annulus point toward its free-edge point at lambda_r times the cumulative

@@ -1,4 +1,4 @@
-"""The Lagrangian test chamber (model.md 6): a cylinder of radius r around the valve, with an
+"""The Lagrangian test chamber: a cylinder of radius r around the valve, with an
 inlet flow extender, linear springs in r, theta and z, and every point a target."""
 
 from __future__ import annotations
