@@ -8,7 +8,7 @@ import pytest
 
 from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
 from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
-from zfwarp.analysis.paper import PAPER_VALUES, comparison_table
+from zfwarp.analysis.paper import PAPER_VALUES, comparison, comparison_table
 from zfwarp.structure.model import DIRECTION_CIRC, DIRECTION_RADIAL, KIND_LEAFLET, LAW_EXPONENTIAL, StructureModel
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import ValveConfig
@@ -63,7 +63,7 @@ def test_second_cycle_metrics_match_the_closed_form():
     dt = T / 3200.3
     t = np.arange(1, 6401) * dt                # samples miss every event instant: they are interpolated
     got = metrics(t)
-    assert got["cycle"] == 1 and got["cycle_start_s"] == T and got["cycle_end_s"] == 2 * T
+    assert got["cycle"] == 2 and got["cycle_start_s"] == T and got["cycle_end_s"] == 2 * T
     # the sampling sets the tolerances: an event between samples where the waveform has a kink is
     # found to within a sample (times, and the means over the systolic window, to dt / window);
     # volumes and extrema to the trapezoid rule's O(dt^2)
@@ -96,7 +96,7 @@ def test_a_series_that_starts_in_systole_starts_its_systole_there():
     """A run's first cycle: the outlet starts at P_V, so P_V - P_Ao is positive from the first sample."""
     dt, shift = T / 3200.3, S + 0.002                      # the series begins 2 ms into systole
     t = np.arange(0, 3202) * dt
-    got = cycle_metrics({**waveforms(t + T + shift), "t_s": t}, T, R, RHO, MU, cycle=0)
+    got = cycle_metrics({**waveforms(t + T + shift), "t_s": t}, T, R, RHO, MU, cycle=1)
     assert got["systole_start_s"] == pytest.approx(0.0, abs=1e-12)
     assert got["forward_volume_nl"] == pytest.approx(exact()["forward_volume_nl"], rel=1e-5)
 
@@ -112,11 +112,14 @@ def test_the_papers_flows_give_the_papers_reynolds_numbers():
 
 def test_cycle_selection_and_partial_cycles():
     t = np.arange(1, 6401) * T / 3200.3
-    first = cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=0)
+    first = cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=1)
     assert first["stroke_volume_nl"] == pytest.approx(1.5 * exact()["stroke_volume_nl"], rel=1e-5)
     assert first["systole_start_s"] == pytest.approx(S, abs=T / 3200.3)
-    with pytest.raises(AnalysisError, match="cycles 0 to 1"):
-        cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=2)
+    assert cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=-2)["cycle"] == 1
+    with pytest.raises(AnalysisError, match="cycles 1 to 2"):
+        cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=3)
+    with pytest.raises(AnalysisError, match="cycles count from 1"):
+        cycle_metrics(waveforms(t), T, R, RHO, MU, cycle=0)
     with pytest.raises(AnalysisError, match="no complete cycle"):
         metrics(t[t < 0.9 * T])
 
@@ -142,12 +145,19 @@ def test_a_valve_that_never_seals_counts_all_backflow_as_regurgitant():
     assert got["regurgitant_volume_nl"] == pytest.approx(backward * 1e6, rel=1e-4)
 
 
-def test_comparison_table_lists_every_paper_value():
-    table = comparison_table({"stroke_volume_nl": 266.0 * 1.1, "q_max_ul_s": None})
-    lines = table.splitlines()
+def test_comparison_table_lists_every_paper_value_with_its_basis():
+    rows = comparison({"stroke_volume_nl": 266.0 * 1.1, "q_max_ul_s": None, "re_max": 2.3, "re_mean": 1.0},
+                      ("stroke_volume_nl", "q_max_ul_s"))
+    lines = comparison_table(rows).splitlines()
     assert len(lines) == 1 + len(PAPER_VALUES)
-    assert "+10.0%" in next(line for line in lines if line.startswith("stroke_volume_nl"))
-    assert next(line for line in lines if line.startswith("q_max_ul_s")).split()[1] == "-"
+    line = {row.split()[0]: row.split() for row in lines[1:]}
+    assert line["stroke_volume_nl"][3:] == ["+10.0%", "calibrated"]
+    assert line["q_max_ul_s"][1] == "-" and line["q_max_ul_s"][-1] == "calibrated"
+    # a Reynolds number follows from its flow: calibrated with Q_max, predicted with Q_mean
+    assert line["re_max"][-1] == "calibrated" and line["re_mean"][-1] == "predicted"
+    assert rows["re_mean"]["relative_difference"] == pytest.approx(1.0 / 1.25 - 1.0, rel=1e-12)
+    assert all(row[-1] == "predicted" for key, row in line.items() if "stress" in key or "stretch" in key)
+    assert {r["basis"] for r in comparison({}, None).values()} == {"undeclared"}
 
 
 # --- mechanics ---------------------------------------------------------------------------------------

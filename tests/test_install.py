@@ -43,7 +43,7 @@ def test_the_installed_package_runs_a_shipped_scene_by_name_from_an_empty_folder
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["steps"] == 40 and summary["scene"] == "zebrafish_small"
-    assert summary["scene_file"] == "zebrafish_small" and summary["format_version"] == 1
+    assert summary["scene_file"] == "zebrafish_small" and summary["format_version"] == 2
     assert str(installed / "zfwarp" / "configs" / "zebrafish_small.toml") in done.stdout  # the package's own copy
     assert "ventricular_pressure_calibrated.csv" in done.stdout  # the shipped waveform, found beside it
 

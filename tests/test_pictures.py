@@ -35,7 +35,7 @@ def run_dir(tmp_path_factory):
     write_timeseries(out / "timeseries.h5", data, {"cycle_s": T, "tube_radius_cm": R, "density_g_cm3": 1.0,
                                                    "viscosity_poise": 0.04, "scene": "tiny"})
     metrics = cycle_metrics(data, T, R, 1.0, 0.04)
-    (out / "summary.json").write_text(json.dumps({"cycle": metrics["cycle"]}))
+    (out / "summary.json").write_text(json.dumps({"cycle": metrics["cycle"], "format_version": 2}))
     grid = Grid((8, 8, 16), 60e-4, (-0.024, -0.024, -0.03))
     x, y, _ = grid.face_coordinates(2)
     jet = np.clip(1.0 - (x[:, None] ** 2 + y[None, :] ** 2) / R ** 2, 0.0, None)[:, :, None]
@@ -89,3 +89,10 @@ def test_without_snapshots_only_the_waveforms(run_dir, tmp_path, run_module):
     missing = run_module("zfwarp.pictures", str(tmp_path / "nowhere"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
     assert len(missing.stderr.strip().splitlines()) == 1 and "no timeseries.h5" in missing.stderr
+
+
+def test_a_summary_of_format_1_counted_its_cycles_from_0():
+    from zfwarp.output.pictures import _summary_cycle
+
+    assert _summary_cycle({"cycle": 1}) == 2 and _summary_cycle({"cycle": 2, "format_version": 2}) == 2
+    assert _summary_cycle({}) == -1 and _summary_cycle({"cycle": -1, "format_version": 1}) == -1

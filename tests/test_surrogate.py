@@ -38,7 +38,7 @@ def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
     series = surrogate._read_series(CPU_RUN / "timeseries.h5")
     law = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], 0.32)
     fsi = json.loads((CPU_RUN / "summary.json").read_text())
-    mine = surrogate.surrogate_metrics(reconstruction.SHIPPED, law, cycle=0, hold_during_startup=False)
+    mine = surrogate.surrogate_metrics(reconstruction.SHIPPED, law, cycle=1, hold_during_startup=False)
     for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "q_max_ul_s", "gradient_peak_mmhg"):
         assert mine[key] == pytest.approx(fsi[key], rel=0.03), key
 
@@ -46,7 +46,7 @@ def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
 def test_calibration_meets_its_two_conditions():
     law = surrogate.ValveLaw(1.586e5, 0.0, 2.06e5, 40e-6)
     prm, numbers = surrogate.calibrate(law)
-    again = cycle_metrics(surrogate.run_surrogate(prm, law), prm.cycle_s, cycle=1, **surrogate._RE_INPUTS)
+    again = cycle_metrics(surrogate.run_surrogate(prm, law), prm.cycle_s, cycle=2, **surrogate._RE_INPUTS)
     assert again["p_ao_max_mmhg"] == pytest.approx(PAPER_VALUES["p_ao_max_mmhg"], abs=2e-3)
     sv_error = again["stroke_volume_nl"] / PAPER_VALUES["stroke_volume_nl"] - 1.0
     mean_error = again["p_ao_mean_mmhg"] / PAPER_VALUES["p_ao_mean_mmhg"] - 1.0
@@ -71,7 +71,7 @@ def test_command_refuses_to_overwrite_and_bad_input(tmp_path):
 
 
 def test_fit_of_the_second_cycle_recovers_its_law():
-    """The law of a run's second cycle alone (``cycle=1``), from a two-cycle surrogate run of that law
+    """The law of a run's second cycle alone (``cycle=2``), from a two-cycle surrogate run of that law
     whose first cycle is driven through another law: the first cycle must not leak into the fit."""
     truth = surrogate.ValveLaw(1.7e5, 1.0e7, 2.5e5, 25e-6)
     other = surrogate.ValveLaw(1.2e5, 0.0, 1.5e5, 45e-6)
@@ -80,12 +80,12 @@ def test_fit_of_the_second_cycle_recovers_its_law():
     second = two["t_s"] >= reconstruction.SHIPPED.cycle_s
     series = {k: np.where(second, two[k], one[k]) for k in one}
     fitted = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"],
-                                     reconstruction.SHIPPED.cycle_s, cycle=1)
+                                     reconstruction.SHIPPED.cycle_s, cycle=2)
     assert fitted.r0_dyn_s_cm5 == pytest.approx(truth.r0_dyn_s_cm5, rel=1e-4)
     assert fitted.c_dyn2_s_cm7 == pytest.approx(truth.c_dyn2_s_cm7, rel=1e-3)
     assert fitted.closing_volume_ml == pytest.approx(truth.closing_volume_ml, rel=2e-2)
     first = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"],
-                                    reconstruction.SHIPPED.cycle_s, cycle=0)
+                                    reconstruction.SHIPPED.cycle_s, cycle=1)
     assert first.r0_dyn_s_cm5 == pytest.approx(other.r0_dyn_s_cm5, rel=1e-4)
 
 

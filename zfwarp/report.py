@@ -24,7 +24,7 @@ def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]
 
     from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
     from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
-    from zfwarp.analysis.paper import comparison_table
+    from zfwarp.analysis.paper import comparison, comparison_table
     from zfwarp.output.export import structure_model_of
     from zfwarp.output.snapshots import read_snapshots
 
@@ -41,7 +41,9 @@ def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]
                                 float(attrs["density_g_cm3"]), float(attrs["viscosity_poise"]), cycle=cycle)
     except AnalysisError as err:
         return {"metrics_error": str(err)}, ""
-    report = dict(metrics)
+    declared = attrs.get("calibration_targets")
+    targets = None if declared is None else tuple(k for k in str(declared).split(",") if k)
+    report = {**metrics, "calibration_targets": None if targets is None else list(targets)}
     if (run_dir / "structure.h5").is_file():
         model = model if model is not None else structure_model_of(run_dir)
         saved = read_snapshots(run_dir / "structure.h5", ("point_index", "positions_cm"))
@@ -53,14 +55,18 @@ def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]
             report[f"mechanics_{phase}"] = {"t_s": float(saved["t_s"][nearest]), **means}
             if phase == "diastole":  # the paper's table: diastole, layer 1
                 report.update(means)
-    return report, comparison_table(report)
+    report["paper_comparison"] = comparison(report, targets)
+    return report, comparison_table(report["paper_comparison"])
 
 
 def main(argv=None) -> int:
     parser = command_parser("zfwarp report", __doc__, "zfwarp report runs/small")
     parser.add_argument("run_dir", type=Path, help="a run directory of python -m zfwarp.simulate")
-    parser.add_argument("--cycle", type=int, default=-1, help="cycle to report, from 0 (default: the last complete)")
+    parser.add_argument("--cycle", type=int, default=-1, help="cycle to report, counted from 1 as the paper; negative counts back (default -1: the last complete)")
     args = parser.parse_args(argv)
+    if args.cycle == 0:
+        raise ConfigError("--cycle 0: cycles count from 1, as the paper's (2 is its second); negative ones count "
+                          "back from the last complete")
     from zfwarp.output import write_json
 
     report, comparison = valve_report(args.run_dir, cycle=args.cycle)

@@ -41,15 +41,19 @@ def _crossings(t, y, upward: bool) -> np.ndarray:
 
 
 def _cycle_number(t: np.ndarray, cycle_s: float, cycle: int) -> int:
-    """Absolute cycle number (cycle c covers [c T, (c + 1) T]); negative counts back from the last complete.
+    """The cycle's number counted from 1, as the paper does (cycle c covers [(c - 1) T, c T]); a
+    negative ``cycle`` counts back from the last complete one (-1: the last).
 
     A cycle is complete when the samples reach within one sample spacing of both of its ends.
     """
+    if cycle == 0:
+        raise AnalysisError("cycle 0: cycles count from 1 (the paper's second cycle is 2); negative ones count "
+                            "back from the last complete")
     if len(t) < 3:
         raise AnalysisError(f"the time series has {len(t)} samples: too few for a cycle")
     tol = float(np.max(np.diff(t)))
-    first = math.ceil((t[0] - tol) / cycle_s)
-    last = math.floor((t[-1] + tol) / cycle_s) - 1
+    first = math.ceil((t[0] - tol) / cycle_s) + 1
+    last = math.floor((t[-1] + tol) / cycle_s)
     number = last + 1 + cycle if cycle < 0 else cycle
     if not first <= number <= last:
         have = f"cycles {first} to {last}" if last >= first else "no complete cycle"
@@ -74,7 +78,7 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
     p_ao = np.asarray(series["p_ao_mmhg"], dtype=float)
     dp = np.asarray(series["p_v_mmhg"], dtype=float) - p_ao
     number = _cycle_number(t, cycle_s, cycle)
-    c0, c1 = number * cycle_s, (number + 1) * cycle_s
+    c0, c1 = (number - 1) * cycle_s, number * cycle_s
     tw, qw = _window(t, q, c0, c1)
     _, paow = _window(t, p_ao, c0, c1)
 

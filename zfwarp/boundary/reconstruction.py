@@ -46,7 +46,13 @@ from pathlib import Path
 import numpy as np
 
 from zfwarp.boundary.rcr import PAPER_INPUTS, RCRParameters, derive_rcr_parameters
-from zfwarp.boundary.waveform import DEFAULT_RADIUS_S, DEFAULT_TERMS, FourierWaveform, waveform_from_trace
+from zfwarp.boundary.waveform import (
+    DEFAULT_RADIUS_S,
+    DEFAULT_TERMS,
+    FourierWaveform,
+    calibration_line,
+    waveform_from_trace,
+)
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.units import DYN_CM2_PER_MMHG, ML_PER_NL
 
@@ -187,7 +193,13 @@ def calibrate(prm: ReconstructionParameters | None = None, rcr: RCRParameters | 
 SHIPPED = ReconstructionParameters()
 
 
-def csv_text(prm: ReconstructionParameters, numbers: dict, dt_s: float = 5e-4) -> str:
+#: The paper's own numbers among the reconstruction's inputs (its other inputs are Hu et al.'s aortic
+#: pressures, not the paper's FSI results): a run driven by it has these metrics calibrated.
+PAPER_TARGETS = ("stroke_volume_nl", "gradient_peak_mmhg")
+
+
+def csv_text(prm: ReconstructionParameters, numbers: dict, dt_s: float = 5e-4,
+             calibration_targets: tuple[str, ...] = PAPER_TARGETS) -> str:
     t = sample_times(prm, dt_s)
     p = ventricular_shape_mmhg(t, prm)
     p[-1] = p[0]
@@ -213,6 +225,7 @@ def csv_text(prm: ReconstructionParameters, numbers: dict, dt_s: float = 5e-4) -
         lines.append(f"#   {key} = {value:.4g}" + (f"  [{target:g}]" if target is not None else ""))
     lines += ["# To use a measured trace instead: the same format, 't_s,p_mmhg' rows, times increasing, the",
               "# last row closing the period (its value should equal the first).",
+              calibration_line(calibration_targets),
               "t_s,p_mmhg"]
     lines += [f"{ti:.6f},{pi:.6f}" for ti, pi in zip(t, p)]
     return "\n".join(lines) + "\n"

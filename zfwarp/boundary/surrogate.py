@@ -24,15 +24,20 @@ Why not both exactly: in a periodic state the Windkessel's mean pressure is R_d 
 266 nl holds only with mean P_wk = 2.119e6 x 266e-6 / 0.32 dyn/cm^2 = 1.32 mmHg, and mean P_Ao
 = 1.40 mmHg (Hu et al.'s 1.39, the value the authors tuned their RCR to). The paper's 1.10 with
 266 nl means its second cycle was still charging the Windkessel; a waveform cannot give both
-in a state that repeats. The other metrics (Q_max, Q_mean, P_Ao min, gradients, mechanics) stay
-the validation, as the issue asks; they come from the FSI run with the calibrated curve, not
-from this surrogate, which lacks the valve's opening dynamics and the fluid's inertia.
+in a state that repeats. The curve then has those three (CALIBRATE_KEYS) and the reconstruction's
+own paper inputs (stroke volume, peak gradient) calibrated; the other metrics are predictions of
+the FSI run with the curve, not of this surrogate, which lacks the valve's opening dynamics and the
+fluid's inertia.
 
 ``--cycle 2 --method minimax --source-waveform CURVE`` calibrates for scenes reported on their
 second cycle instead (docs/boundary.md section 4b): the law is fitted to the run's second cycle,
 each metric's surrogate value is corrected by the ratio run / surrogate at the run's own curve, and
 p_sys, t_relax and t_peak move until the worst relative miss of the eight flow and pressure metrics
-(MINIMAX_KEYS) is as small as it gets.
+(MINIMAX_KEYS) is as small as it gets: all eight are then calibration targets, and only the
+mechanics and the Reynolds numbers (which follow from Q) are left as predictions.
+
+Each curve written declares its calibration targets in its header (``# calibration_targets = ...``,
+``waveform.read_calibration_targets``), so a run's report marks each metric calibrated or predicted.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from zfwarp.analysis.cycle import cycle_metrics
 from zfwarp.analysis.paper import PAPER_VALUES
 from zfwarp.boundary import reconstruction
 from zfwarp.boundary.rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
+from zfwarp.boundary.waveform import read_calibration_targets
 from zfwarp.cli import command_parser, run
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.units import DYN_CM2_PER_MMHG
@@ -72,17 +78,17 @@ class ValveLaw:
         return dp * dp / (self.r0_dyn_s_cm5 * dp + self.c_dyn2_s_cm7)
 
 
-def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, cycle_s: float, cycle: int = 0) -> ValveLaw:
-    """Least squares in Q over the forward flow of one cycle (``cycle`` counts from 0, each cycle_s
+def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, cycle_s: float, cycle: int = 1) -> ValveLaw:
+    """Least squares in Q over the forward flow of one cycle (``cycle`` counts from 1, each cycle_s
     long); the closing volume is the backflow between the end of forward flow and closure, R_close =
     dP / Q at the backflow's peak."""
     from scipy.optimize import least_squares
 
     t, q = np.asarray(t_s, float), np.asarray(q_valve_ml_s, float)
     dp = (np.asarray(p_v_mmhg, float) - np.asarray(p_ao_mmhg, float)) * DYN_CM2_PER_MMHG
-    window = (t >= cycle * cycle_s) & (t < (cycle + 1) * cycle_s)
+    window = (t >= (cycle - 1) * cycle_s) & (t < cycle * cycle_s)
     if not window.any() or q[window].max() <= 0.0:
-        raise ConfigError(f"the time series has no forward flow in its cycle {cycle + 1}: nothing to fit a valve "
+        raise ConfigError(f"the time series has no forward flow in its cycle {cycle}: nothing to fit a valve "
                           "law to")
     use = window & (q > FIT_FLOW_FRACTION * q[window].max()) & (dp > 0.0)
     scale = np.array([1e5, 1e7])
@@ -95,7 +101,7 @@ def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, cycle_s: float, cycle:
     peak = int(np.argmax(np.where(window, q, -np.inf)))
     after = np.flatnonzero(window & (np.arange(len(t)) > peak) & (q < 0.0))
     if not after.size:
-        raise ConfigError(f"the time series' cycle {cycle + 1} has no backflow after its peak: the valve never "
+        raise ConfigError(f"the time series' cycle {cycle} has no backflow after its peak: the valve never "
                           "closed")
     start = after[0]
     ends = np.flatnonzero(window & (np.arange(len(t)) > start) & (q >= 0.0))
@@ -135,9 +141,13 @@ def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, r
     return dict(t_s=t, p_v_mmhg=p_v / DYN_CM2_PER_MMHG, p_ao_mmhg=p_out / DYN_CM2_PER_MMHG, q_valve_ml_s=q)
 
 
-def surrogate_metrics(prm, law, rcr=None, cycle: int = 1, hold_during_startup: bool = True) -> dict:
-    series = run_surrogate(prm, law, rcr, cycles=cycle + 1, hold_during_startup=hold_during_startup)
+def surrogate_metrics(prm, law, rcr=None, cycle: int = 2, hold_during_startup: bool = True) -> dict:
+    series = run_surrogate(prm, law, rcr, cycles=cycle, hold_during_startup=hold_during_startup)
     return cycle_metrics(series, prm.cycle_s, cycle=cycle, **_RE_INPUTS)
+
+
+#: The second-cycle metrics the two-parameter calibration fits (calibration targets, not predictions).
+CALIBRATE_KEYS = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg")
 
 
 def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None = None, rcr=None):
@@ -225,7 +235,7 @@ def header_lines(law: ValveLaw, source: str, cycle: int, prm, moved, numbers: di
     """The CSV header's account of a calibration: the fitted law, what moved, what the surrogate gives."""
     moved_text = ", ".join(f"{name} = {getattr(prm, name):.9g}" for name in moved)
     lines = [f"# CALIBRATED against the FSI (zfwarp/boundary/surrogate.py) from {source}:",
-             f"#   valve law fitted to its cycle {cycle + 1}: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
+             f"#   valve law fitted to its cycle {cycle}: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
              f"dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
              f"{law.closing_resistance_dyn_s_cm5:.4g} dyn s/cm^5 for {law.closing_volume_ml * 1e6:.3g} nl",
              f"#   moved: {moved_text} (the rest as shipped);"]
@@ -266,17 +276,22 @@ def main(argv=None) -> int:
     series = _read_series(args.timeseries)
     if args.out.exists() and not args.overwrite:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
-    cycle = args.cycle - 1
+    cycle = args.cycle
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s,
                         cycle=cycle)
     if args.method == "minimax":
         run_metrics = cycle_metrics(series, args.cycle_s, cycle=cycle, **_RE_INPUTS)  # the fitted cycle's
         prm, numbers, correction = calibrate_minimax(law, source, run_metrics)
         head = header_lines(law, str(args.timeseries), cycle, prm, MINIMAX_PARAMETERS, numbers, correction)
+        fitted = (*MINIMAX_KEYS, *(read_calibration_targets(args.source_waveform) or ()))
     else:
         prm, numbers = calibrate(law)
         head = header_lines(law, str(args.timeseries), cycle, prm, ("p_sys_mmhg", "t_relax_s"), numbers)
-    first, rest = reconstruction.csv_text(prm, reconstruction.evaluate(prm)).split("\n", 1)
+        fitted = CALIBRATE_KEYS
+    # a curve stays calibrated to what its source curve was built from, and adds what this fit targets
+    targets = tuple(k for k in PAPER_VALUES if k in {*reconstruction.PAPER_TARGETS, *fitted})
+    text = reconstruction.csv_text(prm, reconstruction.evaluate(prm), calibration_targets=targets)
+    first, rest = text.split("\n", 1)
     args.out.write_text("\n".join([first, *head]) + "\n" + rest)  # it stays a reconstruction: say so first
     print(f"wrote {args.out}")
     print("\n".join(line[1:] for line in head[1:]))

@@ -124,6 +124,25 @@ def smooth_coefficients(a, b, period_s: float, radius_s: float):
 
 
 # -- files ----------------------------------------------------------------------------------------
+#: The header line by which a waveform file declares the run metrics its curve was fitted to (their
+#: summary keys, comma-separated, or ``none``): those are calibrated, every other metric a prediction.
+CALIBRATION_TARGETS = "calibration_targets"
+
+
+def calibration_line(targets) -> str:
+    return f"# {CALIBRATION_TARGETS} = {', '.join(targets) or 'none'}"
+
+
+def read_calibration_targets(path) -> tuple[str, ...] | None:
+    """The metrics a waveform file declares as its calibration targets; None where it declares none
+    (a coefficient file, a trace from elsewhere): then no comparison can say what is predicted."""
+    for raw in _read_lines(Path(path)):
+        name, _, value = raw.lstrip("#").strip().partition(" = ")
+        if raw.startswith("#") and name == CALIBRATION_TARGETS:
+            return tuple(k.strip() for k in value.split(",") if k.strip() and k.strip() != "none")
+    return None
+
+
 def _read_lines(path: Path) -> list[str]:
     try:
         return path.read_text().splitlines()
@@ -249,6 +268,7 @@ class FourierWaveform:
     b_mmhg: np.ndarray
     phase_offset_s: float = 0.0
     source: str = ""
+    calibration_targets: tuple[str, ...] | None = None  # as the source file declares them
 
     table_points: int = 1 << 16
 
@@ -354,9 +374,11 @@ def load_waveform(path, *, cycle_s: float = DEFAULT_CYCLE_S, source_period_s: fl
         kind = "csv" if path.suffix.lower() == ".csv" else "coefficients"
     if kind == "csv":
         t, p = read_trace_csv(path)
-        return waveform_from_trace(t, p, cycle_s=cycle_s, source_period_s=source_period_s,
-                                   smoothing_radius_s=smoothing_radius_s, n_terms=n_terms,
-                                   phase_offset_s=phase_offset_s, source=str(path))
+        waveform = waveform_from_trace(t, p, cycle_s=cycle_s, source_period_s=source_period_s,
+                                       smoothing_radius_s=smoothing_radius_s, n_terms=n_terms,
+                                       phase_offset_s=phase_offset_s, source=str(path))
+        waveform.calibration_targets = read_calibration_targets(path)
+        return waveform
     if kind != "coefficients":
         raise ConfigError(f"{path}: format {file_format!r}: expected 'auto', 'csv' or 'coefficients'")
     period, a0, a, b = read_coefficient_file(path)

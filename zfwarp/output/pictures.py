@@ -292,6 +292,12 @@ PICTURES_3D = ("valve_side_w", "valve_en_face", "valve_angled", "streamlines_pea
                "mechanics_diastole")
 
 
+def _summary_cycle(summary: dict) -> int:
+    """The cycle summary.json analysed, counted from 1 (format 1 counted from 0)."""
+    cycle = int(summary.get("cycle", -1))
+    return cycle + 1 if cycle >= 0 and summary.get("format_version", 1) < 2 else cycle
+
+
 def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None) -> dict:
     """Every picture of a run into ``out_dir`` (default RUN_DIR/pictures).
 
@@ -312,7 +318,7 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None) -> dic
     try:
         metrics = cycle_metrics(series, float(attrs["cycle_s"]), float(attrs["tube_radius_cm"]),
                                 float(attrs["density_g_cm3"]), float(attrs["viscosity_poise"]),
-                                cycle=int(summary.get("cycle", -1)))
+                                cycle=_summary_cycle(summary))
     except (AnalysisError, KeyError) as err:
         report["metrics_error"] = f"no cycle metrics: {err}"
     waveforms_png(out / "waveforms.png", series, metrics, str(attrs.get("scene", run_dir.name)))

@@ -11,7 +11,7 @@ from zfwarp.config.parse import as_dict
 from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
 from zfwarp.verification.exact import duct_flow_rate
 
-SUMMARY_FORMAT_VERSION = 1  # summary.json's keys and meanings (docs/outputs.md); raised when they change
+SUMMARY_FORMAT_VERSION = 2  # summary.json's keys and meanings (docs/outputs.md); raised when they change
 
 
 def series_attrs(model) -> dict:
@@ -23,6 +23,9 @@ def series_attrs(model) -> dict:
         attrs["cycle_s"] = model.cycle_s
     if model.annulus_radius_cm is not None:
         attrs["tube_radius_cm"] = model.annulus_radius_cm
+    targets = None if model.waveform is None else model.waveform.calibration_targets
+    if targets is not None:  # absent where the waveform declares nothing
+        attrs["calibration_targets"] = ",".join(targets)
     return attrs
 
 
