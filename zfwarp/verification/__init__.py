@@ -43,6 +43,7 @@ def problems():
         "divergence": fluid_problems.divergence,
         "duct_poiseuille": fluid_problems.duct_poiseuille,
         "duct_startup": fluid_problems.duct_startup,
+        "fluid_time_order": fluid_problems.fluid_time_order,
         "manufactured_flow": fluid_problems.manufactured_flow,
         "damping": fluid_problems.damping,
         "cpu_gpu_agreement": fluid_problems.cpu_gpu_agreement,

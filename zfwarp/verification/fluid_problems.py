@@ -113,6 +113,65 @@ def duct_startup(device: str, precision: str, quick: bool) -> list[Row]:
     return rows
 
 
+def duct_laplacian(cells_across: int, h_cm: float) -> sp.csr_matrix:
+    """The solver's viscous operator on the duct's w in the cross-section, where the flow does not
+    vary along z: the 5-point Laplacian whose ghost across a no-slip wall is -w (``mac.sample``),
+    so the cell next to a wall has -3 on the diagonal of each 1-D part."""
+    second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(cells_across, cells_across)).tolil()
+    second[0, 0] = second[-1, -1] = -3.0
+    eye = sp.identity(cells_across)
+    return (sp.kron(second, eye) + sp.kron(eye, second)).tocsr() / (h_cm * h_cm)
+
+
+def fluid_time_order(device: str, precision: str, quick: bool) -> list[Row]:
+    """The duct started from rest, on one grid at three time steps, against the exact solution of
+    the spatially discrete system dw/dt = nu L_h w + G/rho, w(0) = 0, so only the time error is
+    left: w(t) = (nu L_h)^-1 (exp(nu L_h t) - I) G/rho, by L_h's eigen-decomposition. The viscosity is
+    explicit (forward Euler) and nothing else acts on this flow (no advection, the pressure
+    gradient is exact and constant), so the expected order is 1. A first row checks that the
+    solver is exactly forward Euler on this L_h (its recurrence, with scipy), which validates the
+    reference operator."""
+    n = 8 if quick else 16
+    nu = MU_POISE
+    t_end = 0.05 * DUCT_WIDTH_CM ** 2 / nu  # the flow at about 60% of its steady value
+    scene = duct_scene(n, precision, t_end)
+    h = scene.grid.h_cm
+    G = _duct_pressure_drop_dyn_cm2() / (DUCT_CELLS_ALONG * h)
+    lap = duct_laplacian(n, h)
+    lam, vec = np.linalg.eigh(lap.toarray())
+    g = np.full(n * n, G / scene.fluid.density_g_cm3)
+    w_exact = vec @ (np.expm1(nu * lam * t_end) / (nu * lam) * (vec.T @ g))
+    dt0, steps0 = _dt_for(t_end, h, nu)
+    errors, recurrence = [], 0.0
+    for halvings in range(3):
+        steps = steps0 * 2 ** halvings
+        dt = t_end / steps
+        solver = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
+        for _ in range(steps):
+            solver.step(dt, _duct_pressure_drop_dyn_cm2(), 0.0)
+        w = solver.velocity_numpy()[2][:, :, DUCT_CELLS_ALONG // 2].ravel()
+        errors.append(float(np.abs(w - w_exact).max() / np.abs(w_exact).max()))
+        if halvings == 0:
+            w_euler = np.zeros_like(g)
+            for _ in range(steps):
+                w_euler += dt * (nu * (lap @ w_euler) + g)
+            recurrence = float(np.abs(w - w_euler).max() / np.abs(w_euler).max())
+    res = f"{n}x{n}x{DUCT_CELLS_ALONG}"
+    tol = TIGHT_RTOL[precision] * 1e3  # the CG's rtol and rounding, accumulated over the steps
+    rows = [Row("fluid_time_order", device, precision, f"{res} scheme", recurrence, tol, None, recurrence <= tol,
+                f"w after {steps0} steps against w += dt (nu L_h w + G/rho) in scipy: forward Euler on L_h")]
+    band = (0.85, 1.3)
+    for halvings, (err, order) in enumerate(zip(errors, observed_order(errors, [2 ** k for k in range(3)]))):
+        dt = dt0 / 2 ** halvings
+        tol = 8.0 * nu * dt / DUCT_WIDTH_CM ** 2  # first order in dt; measured 6.5 nu dt / W^2 on 8 and 16 cells
+        passed = err <= tol and (order is None or (band[0] <= order <= band[1] and err < errors[halvings - 1]))
+        rows.append(Row("fluid_time_order", device, precision, f"{res} dt/{2 ** halvings}", err, tol, order, passed,
+                        f"max |w - w_semi-discrete| / max w at t = {t_end:.3e} s, dt = {dt:.3e} s "
+                        f"({steps0 * 2 ** halvings} steps); forward Euler: order 1 expected, "
+                        f"{band[0]} to {band[1]} required"))
+    return rows
+
+
 def reference_pressure_matrix(shape, lumen_lo: np.ndarray, lumen_hi: np.ndarray) -> sp.csr_matrix:
     """The h^2-scaled pressure operator assembled with scipy, independently of the kernels."""
     nx, ny, nz = shape
