@@ -51,6 +51,7 @@ def problems():
         "ib_adjoint": ib_problems.ib_adjoint,
         "ib_interp_order": ib_problems.ib_interp_order,
         "membrane_laplace": ib_problems.membrane_laplace,
+        "membrane_relaxation": ib_problems.membrane_relaxation,
         "ib_tube_poiseuille": ib_problems.ib_tube_poiseuille,
         "stability_limit": ib_problems.stability_limit,
     }

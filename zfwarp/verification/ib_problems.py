@@ -175,6 +175,21 @@ def enclosed_volume(points: np.ndarray, tri: np.ndarray) -> float:
 
 
 SIGMA_DYN_CM = 10.0  # about the leaflets' design tension p r
+MU_POISE = 0.04
+
+
+def closed_box(cells: int, width_cm: float, dt_s: float, precision: str, device: str,
+               rtol_float64: float) -> FluidSolver:
+    """A cubic box of fluid at rest with walls on every side (no lumen), for a membrane inside."""
+    table = {
+        "name": "closed_box", "precision": precision,
+        "grid": {"cells": [cells] * 3, "h_cm": width_cm / cells},
+        "fluid": {"density_g_cm3": 1.0, "viscosity_poise": MU_POISE},
+        "time": {"dt_s": dt_s, "end_time_s": 1.0},
+        "pressure_solver": {"rtol": rtol_float64 if precision == "float64" else 1e-6, "max_iterations": 5000},
+        "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},
+    }
+    return FluidSolver.from_scene(parse_section(Scene, table, "<closed_box>"), device, command="zfwarp.verify")
 
 
 def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
@@ -190,16 +205,8 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
     rows = []
     for n in sizes:
         h = width / n
-        table = {
-            "name": "membrane", "precision": precision,
-            "grid": {"cells": [n, n, n], "h_cm": h},
-            "fluid": {"density_g_cm3": 1.0, "viscosity_poise": 0.04},
-            "time": {"dt_s": 0.25 * h * h / (6 * 0.04), "end_time_s": 1.0},
-            "pressure_solver": {"rtol": 1e-10 if precision == "float64" else 1e-6, "max_iterations": 5000},
-            "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},
-        }
-        scene = parse_section(Scene, table, "<membrane>")
-        fluid = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
+        dt = 0.25 * h * h / (6 * MU_POISE)
+        fluid = closed_box(n, width, dt, precision, device, 1e-10)
         centre = np.full(3, width / 2)
         body, tri = sphere_membrane(centre, radius, 0.5 * h, SIGMA_DYN_CM)
         structure = IBStructure(body, precision, device)
@@ -207,7 +214,7 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
         volume0 = enclosed_volume(body.points_cm, tri)
         steps = 100
         for _ in range(steps):
-            integrator.step(scene.time.dt_s, 0.0, 0.0)
+            integrator.step(dt, 0.0, 0.0)
         x = integrator.positions_numpy()
         length = np.linalg.norm(x[body.link_ends[:, 1]] - x[body.link_ends[:, 0]], axis=1)
         tension = body.link_kappa_dyn * (length / body.link_rest_length_cm - 1.0)
@@ -223,6 +230,66 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
                         drift <= 0.005 and err <= 0.05,
                         f"dp {dp:.5g} vs virial {dp_exact:.5g} (Laplace 2 sigma/R {2 * SIGMA_DYN_CM / radius:.5g}) "
                         f"dyn/cm^2; volume drift {drift:.1e} (<= 5e-3) over {steps} steps"))
+    return rows
+
+
+def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
+    """The membrane of membrane_laplace released from an ellipsoid (stretched 1.3 times along x at
+    the same volume) in a closed box of fluid at rest, IB_4. The fluid is incompressible, so the
+    enclosed volume V0 stays and the membrane relaxes to its sphere of that volume: vertices at
+    R (V0 / V_sphere)^(1/3), with V_sphere the triangulated sphere's own volume (the stretch keeps
+    a polyhedron's volume, so this is R; the smooth sphere's (3 V0 / 4 pi)^(1/3) is 0.07% less at
+    2562 points, 0.02% at 10242). Two rows a grid: the largest relative volume change over the
+    run, and the final mean distance of the points from their centroid against that radius.
+
+    The run lasts 32 relaxation times mu R / sigma: the shape overshoots (aspect ratio down to
+    0.95 to 0.97) and creeps back, to within 1% of round at 16 cells and 0.2% at 24. Tolerances:
+    an IB membrane that carries a pressure jump leaks, because the interpolated velocity is not
+    divergence-free; IB_4 keeps that to a few 1e-4 of V0 over such a run, so 1% on the volume.
+    The radius moves by a third of the volume change plus what is left of the shape, so 0.5%,
+    with the points' spread about their mean radius below 1% and the aspect ratio within 2% of 1.
+    The orders are reported, not required (the leak need not shrink with h at a fixed number of
+    points per cell)."""
+    sizes = [16, 24] if quick else [16, 24, 32]
+    width = 1.0e-2
+    radius = 0.3 * width
+    stretch = np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
+    t_end = 32.0 * MU_POISE * radius / SIGMA_DYN_CM
+    results = []
+    for n in sizes:
+        h = width / n
+        dt = t_end / int(np.ceil(t_end / (0.9 * h * h / (6 * MU_POISE))))
+        fluid = closed_box(n, width, dt, precision, device, 1e-10)
+        centre = np.full(3, width / 2)
+        body, tri = sphere_membrane(centre, radius, 0.5 * h, SIGMA_DYN_CM)
+        volume_sphere = enclosed_volume(body.points_cm, tri)
+        body.points_cm = centre + (body.points_cm - centre) * stretch
+        volume0 = enclosed_volume(body.points_cm, tri)
+        radius_exact = radius * (volume0 / volume_sphere) ** (1.0 / 3.0)
+        integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_4", device))
+        steps = int(round(t_end / dt))
+        volume_change = 0.0
+        for _ in range(steps):
+            integrator.step(dt, 0.0, 0.0)
+            x = integrator.positions_numpy()
+            volume_change = max(volume_change, abs(enclosed_volume(x, tri) / volume0 - 1.0))
+        distance = np.linalg.norm(x - x.mean(axis=0), axis=1)
+        extent = x.max(axis=0) - x.min(axis=0)
+        results.append((n, len(x), steps, volume_change, abs(distance.mean() / radius_exact - 1.0),
+                        distance.std() / distance.mean(), extent[0] / min(extent[1], extent[2])))
+    volume_orders = observed_order([r[3] for r in results], sizes)
+    radius_orders = observed_order([r[4] for r in results], sizes)
+    rows = []
+    for (n, points, steps, volume_change, radius_error, spread, aspect), v_order, r_order in zip(
+            results, volume_orders, radius_orders):
+        res = f"{n}^3, {points} points"
+        shape = f"aspect ratio {aspect:.4f}, spread {spread:.1e}; {steps} steps to {t_end:.2e} s"
+        rows.append(Row("membrane_relaxation", device, precision, res, volume_change, 0.01, v_order,
+                        volume_change <= 0.01, f"max |V / V0 - 1| over the run; {shape}"))
+        rows.append(Row("membrane_relaxation", device, precision, res, radius_error, 0.005, r_order,
+                        radius_error <= 0.005 and spread <= 0.01 and abs(aspect - 1.0) <= 0.02,
+                        f"|mean radius / {radius_exact * 1e4:.2f} um - 1| at the end; {shape} "
+                        "(spread <= 1e-2, aspect within 2%)"))
     return rows
 
 
@@ -299,15 +366,7 @@ def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, 
 
     width = 1.0e-2
     h = width / n
-    table = {
-        "name": "stiff", "precision": precision,
-        "grid": {"cells": [n, n, n], "h_cm": h},
-        "fluid": {"density_g_cm3": 1.0, "viscosity_poise": 0.04},
-        "time": {"dt_s": dt, "end_time_s": 1.0},
-        "pressure_solver": {"rtol": 1e-8 if precision == "float64" else 1e-6, "max_iterations": 5000},
-        "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},
-    }
-    fluid = FluidSolver.from_scene(parse_section(Scene, table, "<stiff>"), device, command="zfwarp.verify")
+    fluid = closed_box(n, width, dt, precision, device, 1e-8)
     body, _ = sphere_membrane(np.full(3, width / 2), 0.3 * width, 0.5 * h, sigma)
     # perturb the sphere (an ellipsoid) so that the membrane oscillates
     body.points_cm[:] = width / 2 + (body.points_cm - width / 2) * np.array([1.1, 1.0, 1.0 / 1.1])
