@@ -248,8 +248,7 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
     divergence-free; IB_4 keeps that to a few 1e-4 of V0 over such a run, so 1% on the volume.
     The radius moves by a third of the volume change plus what is left of the shape, so 0.5%,
     with the points' spread about their mean radius below 1% and the aspect ratio within 2% of 1.
-    The orders are reported, not required (the leak need not shrink with h at a fixed number of
-    points per cell)."""
+    The orders are reported, not required: the leak shrinks slowly and unevenly with h (docs/ib.md)."""
     sizes = [16, 24] if quick else [16, 24, 32]
     width = 1.0e-2
     radius = 0.3 * width
