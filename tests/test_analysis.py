@@ -220,6 +220,36 @@ def test_a_layer_carries_its_share_of_the_thickness():
         assert three[key] == pytest.approx(one[key], rel=1e-12), key
 
 
+def test_the_means_are_surface_integrals_over_the_free_points():
+    # a cylinder of 8 columns with rows at z = 0, 1, 3, 6 um: row 0 fixed (the annulus), row 2's
+    # circumferential links compressed to 0.9 (slack), the others at 1.2
+    n, z_cm = 8, np.array([0.0, 1.0, 3.0, 6.0]) * 1e-4
+    model = sheet(n=n, kk=4, layers=1)
+    j, k = model.point_jk.T
+    model.points_cm[:, 2] = z_cm[k]
+    model.point_fixed[:] = k == 0
+    ends = model.link_ends
+    length = np.linalg.norm(model.points_cm[ends[:, 1]] - model.points_cm[ends[:, 0]], axis=1)
+    circ_stretch = np.where(k[ends[:, 0]] == 2, 0.9, 1.2)
+    model.link_rest_length_cm[:] = length / np.where(model.link_direction == 0, circ_stretch, 1.5)
+    thickness = 6e-4
+    got = leaflet_mechanics(model, model.points_cm, thickness_cm=thickness)
+    # by hand: |X[j+1] - X[j-1]| = c for every point, the k differences are 3, 5 and 3 um on rows 1, 2,
+    # 3 (the free edge stands in for its missing neighbour, m = 1/2), so the areas are c x (3/4, 5/4,
+    # 3/2) um; the circumferential widths are 1.5, 2.5 and 1.5 um
+    area_um = np.array([0.75, 1.25, 1.5])
+    width_cm = np.array([1.5, 2.5, 1.5]) * 1e-4
+    tau_c = 3e-3 * math.expm1(10.0 * 0.2)
+    stress = np.array([tau_c, 0.0, tau_c]) / (width_cm * thickness)
+    assert got["stress_circ_mean"] == pytest.approx((area_um * stress).sum() / area_um.sum(), rel=1e-12)
+    assert got["stretch_circ_mean"] == pytest.approx((area_um * [1.2, 0.9, 1.2]).sum() / area_um.sum(), rel=1e-12)
+    # the plain mean skips the slack row and counts the fixed row (width 0.5 um): four times the weight
+    assert got["stress_circ_point_mean"] == pytest.approx(
+        np.mean(np.r_[tau_c / (0.5e-4 * thickness), stress[[0, 2]]]), rel=1e-12)
+    chord = 2 * (2e-4 / (2 * np.sin(np.pi / n))) * np.sin(2 * np.pi / n)
+    assert got["area_cm2"][0] == pytest.approx(np.r_[0.0, area_um * 1e-4 * chord], rel=1e-12)
+
+
 def test_a_compressed_fibre_has_no_stress_and_slack_points_leave_the_mean():
     model = sheet(stretch=(0.9, 1.5))
     got = leaflet_mechanics(model, model.points_cm, thickness_cm=6e-4)
@@ -247,11 +277,11 @@ def test_mechanics_at_the_loaded_configuration_equal_the_builders(small_valves):
     for key, ref in (("stress_circ_dyn_cm2", est.stress_circ), ("stress_radial_dyn_cm2", est.stress_radial),
                      ("modulus_circ_dyn_cm2", est.modulus_circ), ("modulus_radial_dyn_cm2", est.modulus_radial)):
         assert np.allclose(np.nan_to_num(got[key]), ref, rtol=1e-12, atol=0.0), key
-    s = built.summary
-    assert got["stress_circ_mean"] == pytest.approx(s["mean_stress_circ"], rel=1e-12)
-    assert got["modulus_circ_mean"] == pytest.approx(s["mean_tangent_modulus_circ"], rel=1e-12)
-    assert got["stress_radial_mean"] == pytest.approx(s["mean_stress_radial"], rel=1e-12)
-    assert got["modulus_radial_mean"] == pytest.approx(s["mean_tangent_modulus_radial"], rel=1e-12)
+    s = built.summary  # the builder's means are the plain (June 2024) ones
+    assert got["stress_circ_point_mean"] == pytest.approx(s["mean_stress_circ"], rel=1e-12)
+    assert got["modulus_circ_point_mean"] == pytest.approx(s["mean_tangent_modulus_circ"], rel=1e-12)
+    assert got["stress_radial_point_mean"] == pytest.approx(s["mean_stress_radial"], rel=1e-12)
+    assert got["modulus_radial_point_mean"] == pytest.approx(s["mean_tangent_modulus_radial"], rel=1e-12)
     # the law was derived there at the design stretches
     assert got["stretch_circ_mean"] == pytest.approx(1.15, rel=1e-12)
     assert got["stretch_radial_mean"] == pytest.approx(1.54, rel=1e-12)
@@ -271,9 +301,10 @@ def test_split_fibres_count_as_their_grid_links(small_valves):
 def test_other_layers_and_a_missing_layer():
     built = build_valve(ValveConfig(n_circumferential=12, n_layers=2), None)
     m = built.model
-    # layer 1 is layer 0 moved rigidly per cusp: its points see the same stretches
+    # layer 1 is layer 0 moved rigidly per cusp: its points see the same stretches (not the same areas
+    # beside the commissures, whose j +- 1 neighbours belong to the two cusps)
     same = leaflet_mechanics(m, m.points_cm, layer=1)
-    assert same["stretch_radial_mean"] == pytest.approx(leaflet_mechanics(m, m.points_cm)["stretch_radial_mean"],
-                                                        rel=1e-9)
+    assert same["stretch_radial_point_mean"] == pytest.approx(
+        leaflet_mechanics(m, m.points_cm)["stretch_radial_point_mean"], rel=1e-9)
     with pytest.raises(AnalysisError, match="layer 5"):
         leaflet_mechanics(m, m.points_cm, layer=5)

@@ -59,6 +59,17 @@ def _leaflet_thickness_cm(model, n_layers: int) -> float:
                         "pass thickness_cm")
 
 
+def _surface_share_cm2(gx: np.ndarray) -> np.ndarray:
+    """(N, K) m |(X[j+1] - X[j-1]) x (X[k+1] - X[k-1])| of an (N, K, 3) grid, j periodic; past the annulus
+    or the free edge the point stands in for its missing neighbour and m doubles (valve.mesh.pressure_stencil)."""
+    along_j = np.roll(gx, -1, axis=0) - np.roll(gx, 1, axis=0)
+    along_k = np.concatenate([gx[:, 1:], gx[:, -1:]], axis=1) - np.concatenate([gx[:, :1], gx[:, :-1]], axis=1)
+    m = np.full(gx.shape[:2], 0.25)
+    m[:, 0] *= 2.0
+    m[:, -1] *= 2.0
+    return m * np.linalg.norm(np.cross(along_j, along_k), axis=2)
+
+
 def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness_cm: float | None = None) -> dict:
     """Stretch, stress and tangent modulus of one leaflet layer at the given positions (n, 3) cm.
 
@@ -73,7 +84,16 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
     split into pieces counts as one link between its grid points (as in the authors' FSI post-processing,
     which reads the grid points only): its length is the distance between them, its rest length the sum
     of its pieces'. (The pieces' own lengths would make the fibre depend on where the split points drift.)
-    Means are over the points where a value is nonzero (the authors').
+    The means (``*_mean``, what the paper reports) are surface integrals over the layer divided by its
+    area, as the authors' estimator computes them since September 2024 (the version of the paper's
+    figures): sum over the free (non-fixed) grid points of value x a / sum of a, where
+    a = m |(X[j+1] - X[j-1]) x (X[k+1] - X[k-1])| is the point's share of the surface in the current
+    positions (the construction's pressure stencil: m = 1/4, doubled for each missing neighbour, the
+    point standing in for it). Points where a value is zero (slack fibres) count with their area.
+    ``*_point_mean`` are the plain means over the points where a value is nonzero, the June 2024
+    estimator's and the builder's (``StressEstimate.mean``); they weight the many small cells near the
+    annulus and the commissures, where the stress and radial stretch are highest, as much as the
+    belly's large ones.
 
     Per link (all model links): ``link_stretch`` L / R, and for the fibre pieces of this layer
     ``link_stress_dyn_cm2`` and ``link_modulus_dyn_cm2`` from the piece's own tension and its fibre's
@@ -115,7 +135,11 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
     slot = np.empty(model.n_points, dtype=np.int64)
     slot[grid.ravel()] = np.arange(grid.size)
 
-    result = {"layer": layer, "n_layers": n_layers, "layer_thickness_cm": t_layer, "grid_points": grid}
+    area = _surface_share_cm2(gx) * ~model.point_fixed[grid].astype(bool)
+    if not area.sum() > 0.0:
+        raise AnalysisError(f"layer {layer}: no free grid point with a nonzero area to average over")
+    result = {"layer": layer, "n_layers": n_layers, "layer_thickness_cm": t_layer, "grid_points": grid,
+              "area_cm2": area}
     fibre_width = np.empty(n_fibres)
     for name, d, width in (("circ", DIRECTION_CIRC, width_circ), ("radial", DIRECTION_RADIAL, width_radial)):
         sel = direction == d
@@ -135,7 +159,9 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
         result[f"modulus_{name}_dyn_cm2"] = per_point(slope)
         for quantity, key in (("stretch", f"stretch_{name}"), ("stress", f"stress_{name}_dyn_cm2"),
                               ("modulus", f"modulus_{name}_dyn_cm2")):
-            result[f"{quantity}_{name}_mean"] = StressEstimate.mean(np.nan_to_num(result[key]))
+            values = np.nan_to_num(result[key])
+            result[f"{quantity}_{name}_mean"] = float((values * area).sum() / area.sum())
+            result[f"{quantity}_{name}_point_mean"] = StressEstimate.mean(values)
 
     piece_tau, piece_slope = tau_and_slope(link_length[pieces] / rest[pieces] - 1.0,
                                            model.link_kappa_dyn[pieces], model.link_eta[pieces])
