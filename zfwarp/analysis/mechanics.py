@@ -91,9 +91,11 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
     positions (the construction's pressure stencil: m = 1/4, doubled for each missing neighbour, the
     point standing in for it). Points where a value is zero (slack fibres) count with their area.
     ``*_point_mean`` are the plain means over the points where a value is nonzero, the June 2024
-    estimator's and the builder's (``StressEstimate.mean``); they weight the many small cells near the
-    annulus and the commissures, where the stress and radial stretch are highest, as much as the
-    belly's large ones.
+    estimator's and the builder's (``StressEstimate.mean``). They weight every grid point alike, and the
+    points crowd near the commissures and the free edge (at N = 192, a quarter of the points on a twentieth
+    of the area) and are sparse near the annulus (a tenth of the points on about a third of the area): the
+    plain mean overweights the commissures' high circumferential stress and underweights the annulus's
+    high radial stress (benchmarks/mechanics_gap.py).
 
     Per link (all model links): ``link_stretch`` L / R, and for the fibre pieces of this layer
     ``link_stress_dyn_cm2`` and ``link_modulus_dyn_cm2`` from the piece's own tension and its fibre's
