@@ -14,6 +14,7 @@ import pytest
 from zfwarp import study
 from zfwarp.cli import run
 from zfwarp.config.units import ML_PER_NL, ML_PER_UL
+from zfwarp.studies import study as study_lib
 from zfwarp.studies.study_measure import device_class, dominated, largest_stable_dt, relative_l2, window_metrics
 from zfwarp.studies.study_spec import load_study
 
@@ -188,7 +189,7 @@ def test_stability_chart_renders(tmp_path):
     assert spec.points[1].table["valve"]["alpha_dyn"] == pytest.approx(2 * 4.13663e5)
     rows = [{"label": "1", "value": 1.0, "h_um": 20.0, "stable_dt_s": 8e-6, "unstable_dt_s": 1e-5},
             {"label": "2", "value": 2.0, "h_um": 20.0, "stable_dt_s": 5e-6, "unstable_dt_s": 6e-6}]
-    study.stability_chart(tmp_path / "st.png", spec, rows)
+    study_lib.stability_chart(tmp_path / "st.png", spec, rows)
     assert (tmp_path / "st.png").stat().st_size > 10_000
 
 
@@ -254,9 +255,9 @@ def test_a_studys_runs_ask_for_a_gpu_each_when_they_run_on_cuda(tmp_path, monkey
     monkeypatch.setattr(study_runs, "bisect_point", lambda *a: {"status": "ok", "label": a[1]})
     accuracy = dataclasses.replace(load_study(_study_file(tmp_path)), device=device)
     client = Recording()
-    study.run_variants(accuracy, tmp_path / "acc", client)
+    study_lib.run_variants(accuracy, tmp_path / "acc", client)
     path = tmp_path / "st.toml"
     path.write_text(f'kind = "stability"\nscene = "{SCENE}"\nwindow_s = [0.12, 0.13]\ndevice = "{device}"\n[set]\n'
                     '"inlet.phase_offset_s" = 0.12\n[dt]\nlow_s = 4e-6\nhigh_s = 1.6e-5\n[[points]]\nvalue = 1.0\n')
-    study.run_stability(load_study(path), tmp_path / "st", client)
+    study_lib.run_stability(load_study(path), tmp_path / "st", client)
     assert client.asked == [asked] * 3  # two accuracy variants, one stability point
