@@ -1,0 +1,1 @@
+"""Measuring zfwarp's speed: the timings behind ``zfwarp bench``."""
