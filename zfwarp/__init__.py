@@ -15,8 +15,8 @@ Layers, each readable alone, data flowing one way: scenes, units, errors and dev
 the grid and the fluid solver in ``fluid``; structures in ``structure`` and their construction in
 ``valve``; spreading and interpolation in ``coupling``; inlet and outlet models in ``boundary``;
 stateless Warp kernels in ``kernels``; the model, its coupled step and the run loop in
-``timestepping``; files in ``output``; metrics in ``analysis``; many runs in ``studies``; exact
-answers in ``verification``. The top-level modules are the commands (``python -m zfwarp.<command>``).
+``timestepping``; files in ``output``; metrics in ``analysis``; many runs in ``studies``; timings in
+``performance``; exact answers in ``verification``. The top-level modules are the commands (``python -m zfwarp.<command>``).
 The names below are imported on first use, so ``import zfwarp`` stays light (no Warp).
 """
 
