@@ -1,21 +1,26 @@
-"""``python -m zfwarp.pictures``: every picture of a tiny synthetic run exists and is not blank."""
+"""``zfwarp pictures``: every picture and the movie of a tiny synthetic run exist and are not blank, the
+flow figures' instants lie evenly in the analysed cycle, the mechanics pairs share a colour range."""
 
 import json
 
-import matplotlib.image
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
-import zfwarp.output.pictures as pictures
-from zfwarp.analysis.cycle import cycle_metrics
+import zfwarp.output.render3d as render3d
+from zfwarp.analysis.cycle import cycle_metrics, cycle_phase
+from zfwarp.config.errors import ConfigError
 from zfwarp.fluid.grid import Grid
-from zfwarp.output.pictures import PICTURES_3D, make_pictures
+from zfwarp.output.pictures import FIELD_NAMES, PICTURES_3D, make_pictures, mechanics_panels
+from zfwarp.output.render3d import Snapshot, percentile_range
 from zfwarp.output.timeseries import write_timeseries
-from zfwarp.output.vtk import VTKSeries, fluid_image, structure_polydata
+from zfwarp.output.vtk import VTKSeries, fluid_image, read_pvd, structure_polydata
+from zfwarp.pictures import main as pictures_main
 from zfwarp.valve.build import build_valve
 from zfwarp.valve.config import ValveConfig
 
 T, R = 0.32, 181.5e-4
+SNAPSHOTS_PER_CYCLE = 6
 
 
 def series():
@@ -29,6 +34,8 @@ def series():
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
+    """Snapshots through cycle 2 (the analysed one) and one in cycle 1: a jet that follows the flow, and
+    the leaflets scaled about the annulus centre so that their stretch changes through the cycle."""
     out = tmp_path_factory.mktemp("run")
     built = build_valve(ValveConfig(n_circumferential=12), None)
     data = series()
@@ -40,41 +47,99 @@ def run_dir(tmp_path_factory):
     x, y, _ = grid.face_coordinates(2)
     jet = np.clip(1.0 - (x[:, None] ** 2 + y[None, :] ** 2) / R ** 2, 0.0, None)[:, :, None]
     fluid, structure = VTKSeries(out / "vtk", "fluid"), VTKSeries(out / "vtk", "structure")
-    for time_s, w_max in ((metrics["peak_systole_s"], 10.0), (metrics["diastole_s"], -0.5)):
-        w = w_max * np.broadcast_to(jet, grid.face_shape(2))
+    for time_s in (0.5 * T, *(T + np.arange(SNAPSHOTS_PER_CYCLE) * T / SNAPSHOTS_PER_CYCLE)):
+        beat = np.sin(2 * np.pi * time_s / T)
+        w = 10.0 * beat * np.broadcast_to(jet, grid.face_shape(2))
         fluid.add(time_s, fluid_image(grid, np.zeros(grid.face_shape(0)), np.zeros(grid.face_shape(1)), w,
                                       np.zeros(grid.shape)))
-        structure.add(time_s, structure_polydata(built.model, built.model.points_cm))
+        structure.add(time_s, structure_polydata(built.model, built.model.points_cm * (1.0 - 0.05 * beat)))
     return out
 
 
 @pytest.fixture(autouse=True)
 def small_pictures(monkeypatch):
-    monkeypatch.setattr(pictures, "PANEL_PX", 200)
-    monkeypatch.setattr(pictures, "DPI", 40)
+    monkeypatch.setattr(render3d, "PANEL_PX", 128)
+    monkeypatch.setattr(render3d, "DPI", 40)
+
+
+@pytest.fixture(scope="module")
+def made(run_dir, tmp_path_factory):
+    """The pictures and the movie, default options (pyvista where it renders here)."""
+    out = tmp_path_factory.mktemp("pictures")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(render3d, "PANEL_PX", 128)
+        patch.setattr(render3d, "DPI", 40)
+        report = make_pictures(run_dir, out)
+    return out, report
 
 
 def not_blank(path):
-    image = matplotlib.image.imread(path)
+    image = iio.imread(path, index=0)          # a movie's first frame
     return image.ndim == 3 and image[..., :3].var() > 0
 
 
-def test_every_picture_is_made_and_not_blank(run_dir, tmp_path):
-    report = make_pictures(run_dir, tmp_path)
+def movie_files():
+    import importlib.util
+    return {"valve_cycle.gif"} | ({"valve_cycle.mp4"} if importlib.util.find_spec("imageio_ffmpeg") else set())
+
+
+def test_every_picture_and_the_movie_are_made_and_not_blank(made):
+    out, report = made
     assert report["metrics_error"] is None and not report["skipped"]
-    assert set(report["written"]) == {"waveforms", *PICTURES_3D}
+    assert set(report["written"]) == {"waveforms.png", *PICTURES_3D, *movie_files()}
     for name in report["written"]:
-        assert not_blank(tmp_path / f"{name}.png"), name
+        assert not_blank(out / name), name
+    assert json.loads((out / "pictures.json").read_text())["instants_s"] == report["instants_s"]
 
 
-def test_matplotlib_draws_where_pyvista_cannot(run_dir, tmp_path, monkeypatch):
+def test_instants_lie_evenly_in_the_analysed_cycle(run_dir, tmp_path):
+    assert pictures_main([str(run_dir), "--out", str(tmp_path), "--instants", "3", "--no-movie"]) == 0
+    index = json.loads((tmp_path / "pictures.json").read_text())
+    start, end = index["cycle_window_s"]
+    assert (start, end) == pytest.approx((T, 2 * T))
+    instants = np.array(index["instants_s"])
+    assert len(instants) == 3 and np.all(np.diff(instants) > 0) and np.all((instants >= start) & (instants < end))
+    assert instants == pytest.approx(T + np.arange(3) * T / 3)          # every other of the 6 snapshots
+    metrics = cycle_metrics(series(), T, R, 1.0, 0.04)
+    assert index["phases"] == [cycle_phase(t, metrics) for t in instants]
+    assert index["skipped"] == {"movie": "--no-movie"} and not (tmp_path / "valve_cycle.gif").exists()
+    if index["written"]["flow_cycle.png"] == "pyvista":    # three views by three instants
+        assert iio.imread(tmp_path / "flow_cycle.png").shape[:2] == (3 * 128, 3 * 128)
+    with pytest.raises(ConfigError, match=r"--instants 7: expected 1 to 6, the fluid snapshots in cycle 2"):
+        make_pictures(run_dir, tmp_path, instants=7, movie=False)
+
+
+def test_systole_and_diastole_share_one_colour_range_per_quantity(made):
+    ranges = made[1]["colour_ranges"]["mechanics.png"]
+    assert len(ranges) == 6
+    for field, by_phase in ranges.items():
+        assert by_phase["systole"] == by_phase["diastole"], field
+    names = [FIELD_NAMES[key].format(d=d) for key in FIELD_NAMES for d in ("circ", "radial")]
+    diastole = {name: np.linspace(1.0, 2.0, 12).reshape(4, 3) for name in names}
+    systole = {name: 0.5 * values for name, values in diastole.items()}
+    panels, ranges = mechanics_panels({"systole": Snapshot(0.1, np.zeros((4, 3, 3)), systole, None),
+                                       "diastole": Snapshot(0.2, np.zeros((4, 3, 3)), diastole, None)})
+    both = percentile_range(systole[names[0]], diastole[names[0]])
+    assert both[0] < percentile_range(diastole[names[0]])[0] and both[1] > percentile_range(systole[names[0]])[1]
+    assert len(panels) == 12 and all(panel.clim == both for panel in panels)
+    assert ranges == {name: {"systole": both, "diastole": both} for name in names}
+
+
+def test_the_movie_has_one_frame_per_snapshot(made, run_dir):
+    frames = iio.imread(made[0] / "valve_cycle.gif", index=None)
+    assert frames.shape[0] == len(read_pvd(run_dir / "vtk" / "fluid.pvd")) == SNAPSHOTS_PER_CYCLE + 1
+
+
+def test_matplotlib_draws_every_file_where_pyvista_cannot(run_dir, tmp_path, monkeypatch):
     def fail(*args):
         raise RuntimeError("no OpenGL context")
-    monkeypatch.setattr(pictures, "_render_pyvista", fail)
-    report = make_pictures(run_dir, tmp_path)
-    assert all(report["written"][name] == "matplotlib" for name in PICTURES_3D)
-    for name in PICTURES_3D:
-        assert not_blank(tmp_path / f"{name}.png"), name
+    monkeypatch.setattr(render3d, "_render_pyvista", fail)
+    report = make_pictures(run_dir, tmp_path, instants=2)
+    assert set(report["written"]) == {"waveforms.png", *PICTURES_3D, *movie_files()}
+    assert all(renderer == "matplotlib" for renderer in report["written"].values())
+    for name in report["written"]:
+        assert not_blank(tmp_path / name), name
+    assert iio.imread(tmp_path / "valve_cycle.gif", index=None).shape[0] == SNAPSHOTS_PER_CYCLE + 1
 
 
 def test_without_snapshots_only_the_waveforms(run_dir, tmp_path, run_module):
@@ -84,7 +149,7 @@ def test_without_snapshots_only_the_waveforms(run_dir, tmp_path, run_module):
     result = run_module("zfwarp.pictures", str(bare))
     assert result.returncode == 0, result.stderr
     assert "wrote waveforms.png" in result.stdout
-    assert all(f"skipped {name}.png" in result.stdout for name in PICTURES_3D)
+    assert all(f"skipped {name}" in result.stdout for name in (*PICTURES_3D, "movie"))
     assert not_blank(bare / "pictures" / "waveforms.png")
     missing = run_module("zfwarp.pictures", str(tmp_path / "nowhere"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr

@@ -132,3 +132,14 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
         # mechanics and pictures in diastole: halfway through the closed (loaded) phase
         "diastole_s": 0.5 * (rest_start + c1),
     }
+
+
+def cycle_phase(time_s: float, metrics: dict) -> str:
+    """The phase at ``time_s`` of any cycle, by the analysed one's events (``cycle_metrics``) repeated
+    every cycle: systole (P_V > P_Ao to Q < 0), closing (to closure) or diastole (closed)."""
+    cycle_s = metrics["cycle_end_s"] - metrics["cycle_start_s"]
+    since_start = (time_s - metrics["systole_start_s"]) % cycle_s
+    if since_start < metrics["systole_end_s"] - metrics["systole_start_s"]:
+        return "systole"
+    closure = metrics["closure_s"] if metrics["closure_s"] is not None else metrics["systole_start_s"] + cycle_s
+    return "closing" if since_start < closure - metrics["systole_start_s"] else "diastole"

@@ -50,11 +50,11 @@ def export_vtk(run_dir: str | Path) -> int:
 
 
 def run_pictures(out: Path) -> list[str]:
-    """The VTK series and the PNGs of a finished run, where pyvista and matplotlib are installed;
-    the lines that say what was written."""
+    """The VTK series, the PNGs and the movie of a finished run, where pyvista, matplotlib and imageio
+    are installed; the lines that say what was written."""
     import importlib.util
 
-    missing = [m for m in ("pyvista", "matplotlib") if importlib.util.find_spec(m) is None]
+    missing = [m for m in ("pyvista", "matplotlib", "imageio") if importlib.util.find_spec(m) is None]
     if missing:
         return [f"no VTK series or pictures here ({', '.join(missing)} not installed): run python -m zfwarp.pictures "
                 f"{out} where they are"]
@@ -62,8 +62,8 @@ def run_pictures(out: Path) -> list[str]:
 
     frames = export_vtk(out)
     report = make_pictures(out)
-    lines = [f"wrote {frames} VTK snapshots to {out}/vtk/ and {len(report['written'])} pictures to {out}/pictures/"]
-    lines += [f"skipped {name}.png: {reason}" for name, reason in report["skipped"].items()]
+    lines = [f"wrote {frames} VTK snapshots to {out}/vtk/ and {', '.join(report['written'])} to {out}/pictures/"]
+    lines += [f"skipped {name}: {reason}" for name, reason in report["skipped"].items()]
     if report["metrics_error"]:
         lines.append(report["metrics_error"])
     return lines
