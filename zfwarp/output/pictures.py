@@ -102,7 +102,7 @@ def waveforms_png(path: Path, series: dict, metrics: dict | None, title: str, in
 
 def flow_instants(fluid: list, window_s: tuple, count: int | None, cycle_name: str) -> list:
     """``count`` fluid snapshots (time, file) evenly spaced through the window [start, end), the first
-    at its start (default: DEFAULT_INSTANTS, or every snapshot where it holds fewer)."""
+    its first snapshot (default: DEFAULT_INSTANTS, or every snapshot where it holds fewer)."""
     start, end = window_s
     tol = 1e-6 * max(end - start, 1e-12)
     inside = [entry for entry in fluid if start - tol <= entry[0] < end - tol]

@@ -20,7 +20,7 @@ PANEL_PX = 512               # pixels per panel, a multiple of 16 so that an MP4
 DPI = 100
 W_LABEL = "w (cm/s)"
 SCALE_UM = 100.0             # the scale bar of the fluid panels
-SLICE_OPACITY = 0.6          # a cut-away side view: the leaflets behind the slice show through it
+CUTAWAY_OPACITY = 0.45       # a cut-away side view: the slice shows through the leaflets' far half
 
 
 @dataclass
@@ -160,17 +160,20 @@ def _draw_pyvista(pv, plotter, panel: Panel, tube_radius_um: float, w_clim: tupl
                "scalar_bar_args": _bar(W_LABEL, "%.2g")}
     shown = surf.clip(normal=(1, 0, 0), origin=(0, 0, 0)) if panel.cutaway else surf
     if values is None:
-        plotter.add_mesh(shown, color="lightsteelblue", smooth_shading=True, ambient=0.35)
+        plotter.add_mesh(shown, color="lightsteelblue", smooth_shading=True, ambient=0.35,
+                         opacity=CUTAWAY_OPACITY if panel.cutaway else 1.0)
     else:
         plotter.add_mesh(shown, scalars=panel.label, cmap="viridis", clim=panel.clim, smooth_shading=True,
                          nan_color="lightgrey", show_scalar_bar=panel.bar, scalar_bar_args=_bar(panel.label, "%.3g"))
     if panel.cutaway:
-        section = surf.slice(normal=(1, 0, 0), origin=(1.0, 0, 0))    # 1 um in front: drawn over the slice
+        section = surf.slice(normal=(1, 0, 0), origin=(0, 0, 0))
         if section.n_points:
             plotter.add_mesh(section, color="black", line_width=4)
     if panel.slice_axis is not None:
-        plotter.add_mesh(snap.fluid.slice(normal=np.eye(3)[panel.slice_axis], origin=(0, 0, 0)),
-                         opacity=SLICE_OPACITY if panel.cutaway else 1.0, **w_style)
+        fluid_slice = snap.fluid.slice(normal=np.eye(3)[panel.slice_axis], origin=(0, 0, 0))
+        if panel.cutaway:     # moved behind the valve, a backdrop in parallel projection: same picture, opaque
+            fluid_slice = fluid_slice.translate((-2.0 * tube_radius_um, 0, 0), inplace=False)
+        plotter.add_mesh(fluid_slice, **w_style)
     if panel.streamlines:
         lines = _streamlines(pv, snap.fluid, tube_radius_um)
         if lines.n_points:
@@ -195,7 +198,9 @@ def _frame(plotter, snap: Snapshot, panel: Panel, tube_radius_um: float) -> None
     z_low, z_high = points[:, 2].min(), points[:, 2].max()
     centre = np.array([0.0, 0.0, 0.5 * (z_low + z_high)])
     along_axis = abs(direction[2]) > 0.9           # en face: the cross-section; else a side view
-    half = 1.5 * tube_radius_um if along_axis else max(1.5 * tube_radius_um, 0.5 * (z_high - z_low) + tube_radius_um)
+    half = 1.5 * tube_radius_um
+    if not along_axis:
+        half = max(half, 0.5 * (z_high - z_low) + 0.7 * tube_radius_um)
     plotter.enable_parallel_projection()
     plotter.camera.focal_point, plotter.camera.position = centre, centre + 4.0 * half * direction
     plotter.camera.up = panel.up
@@ -207,7 +212,7 @@ def _frame(plotter, snap: Snapshot, panel: Panel, tube_radius_um: float) -> None
     else:
         start = centre - 1.35 * tube_radius_um * np.cross(panel.up, direction) - [0, 0, 0.5 * SCALE_UM]
         step = np.array([0, 0, SCALE_UM])
-    plotter.add_ruler(start, start + step, title="um", number_labels=2, label_format="%.0f", font_size_factor=0.9,
+    plotter.add_ruler(start, start + step, title="", number_labels=2, label_format="%.0f um", font_size_factor=0.9,
                       label_color="black", tick_color="black")
 
 
