@@ -256,8 +256,7 @@ def _draw_slice(fig, ax, panel: Panel, tube_radius_um: float, w_clim: tuple) -> 
     layer, extent = slice_array(snap.fluid, normal)
     shown = ax.imshow(layer[:, :, 2].T, origin="lower", extent=extent, cmap="coolwarm", vmin=w_clim[0],
                       vmax=w_clim[1])
-    if panel.bar:
-        fig.colorbar(shown, ax=ax, label=W_LABEL, shrink=0.8)
+    _colorbar(fig, shown, ax, W_LABEL, panel.bar, shrink=0.8)
     if panel.streamlines:
         xs = np.linspace(extent[0], extent[1], layer.shape[0])
         ys = np.linspace(extent[2], extent[3], layer.shape[1])
@@ -285,14 +284,19 @@ def _draw_surface(fig, ax, panel: Panel) -> None:
         values = fill_undefined(snap.fields[panel.values])
         norm = matplotlib.colors.Normalize(*panel.clim)
         style = {"facecolors": matplotlib.colormaps["viridis"](norm(np.concatenate([values, values[:1]])))}
-        if panel.bar:
-            fig.colorbar(matplotlib.cm.ScalarMappable(norm, "viridis"), ax=ax, label=panel.label, shrink=0.7)
+        _colorbar(fig, matplotlib.cm.ScalarMappable(norm, "viridis"), ax, panel.label, panel.bar, shrink=0.7)
     ax.plot_surface(wrapped[..., 0], wrapped[..., 1], wrapped[..., 2], shade=False, **style)
     vx, vy, vz = panel.view
     ax.view_init(elev=np.degrees(np.arctan2(vz, np.hypot(vx, vy))), azim=np.degrees(np.arctan2(vy, vx)))
     ax.set_xlabel("x (um)", fontsize=7), ax.set_ylabel("y (um)", fontsize=7), ax.set_zlabel("z (um)", fontsize=7)
     ax.tick_params(labelsize=6)
     ax.set_aspect("equal")
+
+
+def _colorbar(fig, mappable, ax, label: str, shown: bool, shrink: float) -> None:
+    """A colour bar, or its room left empty, so that panels sharing a bar keep one size."""
+    bar = fig.colorbar(mappable, ax=ax, label=label, shrink=shrink)
+    bar.ax.set_visible(shown)
 
 
 def slice_array(fluid, normal: int):
