@@ -23,5 +23,5 @@ class OutputConfig:
                                          "0: 16 a cycle (or every 10000 steps without an [inlet] waveform)", ge=0)
     checkpoint_keep: int = option(3, doc="how many of the newest checkpoints are kept (a damaged newest one "
                                   "falls back to the one before)", ge=1)
-    pictures: bool = option(True, doc="VTK series (vtk/) and PNG pictures at the end of the run, where pyvista "
-                            "and matplotlib are installed (python -m zfwarp.pictures makes them later)")
+    pictures: bool = option(True, doc="VTK series (vtk/), PNG pictures and the movie at the end of the run, where "
+                            "pyvista, matplotlib and imageio are installed (zfwarp pictures makes them later)")
