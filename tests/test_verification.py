@@ -12,10 +12,6 @@ import pytest
 from zfwarp.verification import problems
 
 PROBLEMS = [name for name in problems() if name != "cpu_gpu_agreement"]
-# the membrane's relaxation takes ~50 s a precision here: the suite runs it in float64 only
-# (``zfwarp verify --only membrane_relaxation --quick`` runs both)
-CASES = [(name, precision) for name in PROBLEMS for precision in ("float64", "float32")
-         if (name, precision) != ("membrane_relaxation", "float32")]
 
 
 @lru_cache(maxsize=None)
@@ -24,7 +20,8 @@ def quick_rows(name, device, precision):
     return problems()[name](device, precision, quick=True)
 
 
-@pytest.mark.parametrize("name,precision", CASES)
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+@pytest.mark.parametrize("name", PROBLEMS)
 def test_problem_passes(name, precision, device):
     rows = quick_rows(name, device, precision)
     assert rows, f"{name} produced no rows"
@@ -47,8 +44,9 @@ def test_first_order_in_time(precision):
     assert [row.order for row in rows[1:]] == pytest.approx([1.0, 1.0], abs=0.05)
 
 
-def test_membrane_relaxes_to_the_sphere_of_its_volume():
-    rows = quick_rows("membrane_relaxation", "cpu", "float64")
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_membrane_relaxes_to_the_sphere_of_its_volume(precision):
+    rows = quick_rows("membrane_relaxation", "cpu", precision)
     volume, radius = rows[0::2], rows[1::2]
     assert len(volume) == len(radius) == 2
     assert all(row.error < 2e-3 for row in volume)  # the enclosed volume kept to 0.2%

@@ -246,13 +246,14 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
     run, and the final mean distance of the points from their centroid against that radius.
 
     The run lasts 32 relaxation times mu R / sigma: the shape overshoots (aspect ratio down to
-    0.95 to 0.97) and creeps back, to within 1% of round at 16 cells and 0.2% at 24. Tolerances:
+    0.95 to 0.97) and creeps back, to within 1% of round at 16 cells, 0.3% at 20 and 0.2% at 24 (quick:
+    16 and 20 cells, the same 2562 points). Tolerances:
     an IB membrane that carries a pressure jump leaks, because the interpolated velocity is not
     divergence-free; IB_4 keeps that to a few 1e-4 of V0 over such a run, so 1% on the volume.
     The radius moves by a third of the volume change plus what is left of the shape, so 0.5%,
     with the points' spread about their mean radius below 1% and the aspect ratio within 2% of 1.
     The orders are reported, not required: the leak shrinks slowly and unevenly with h (docs/ib.md)."""
-    sizes = [16, 24] if quick else [16, 24, 32]
+    sizes = [16, 20] if quick else [16, 24, 32]
     width = 1.0e-2
     radius = 0.3 * width
     stretch = np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
