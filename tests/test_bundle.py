@@ -1,5 +1,6 @@
-"""A run carried to another directory in pieces (``zfwarp bundle``) goes on there bit for bit, and a
-missing, cut-short or foreign piece is refused before anything is written."""
+"""A run carried to another directory in pieces (``zfwarp bundle``) goes on there bit for bit, also
+chained over several processes, and a missing, cut-short or foreign piece is refused before anything
+is written."""
 
 from __future__ import annotations
 
@@ -26,23 +27,30 @@ def run_at_30(tmp_path_factory):
     return out
 
 
-def test_a_packed_run_resumes_elsewhere_as_if_never_moved(run_at_30, tmp_path):
-    manifest = pack_run(run_at_30, tmp_path / "bundle", piece_bytes=100_000)
-    assert len(manifest["pieces"]) > 1 and max(p["bytes"] for p in manifest["pieces"]) <= 100_000
-    names = {f["name"] for f in manifest["files"]}
-    assert {"checkpoint_000000030.h5", "timeseries.h5", "structure.h5", "fields.h5", "model.h5"} <= names
-    unpack_run(tmp_path / "bundle", tmp_path / "b")
-    for name in names:
-        assert (tmp_path / "b" / name).read_bytes() == (run_at_30 / name).read_bytes(), name
-    assert _run(tmp_path / "b", 60, "--resume") == 0
-    assert _run(tmp_path / "c", 60) == 0
-    moved, straight = (read_checkpoint(checkpoint_path(tmp_path / d, 60)).arrays for d in "bc")
-    assert moved.pop("resumed_from").tolist() == [30] and straight.pop("resumed_from").size == 0
+def test_a_run_chained_over_three_processes_through_bundles_equals_an_unbroken_run(run_at_30, run_module, tmp_path):
+    """Steps 0-30 here, 30-45 and 45-60 each in a fresh process on a copy unpacked from the last one's
+    bundle (pieces of at most 100 kB): the state at step 60 equals an unbroken run's bit for bit."""
+    here, steps = run_at_30, 30
+    for part, until in (("b", 45), ("c", 60)):
+        manifest = pack_run(here, tmp_path / f"bundle_{part}", piece_bytes=100_000)
+        assert len(manifest["pieces"]) > 1 and max(p["bytes"] for p in manifest["pieces"]) <= 100_000
+        names = {f["name"] for f in manifest["files"]}
+        assert {f"checkpoint_{steps:09d}.h5", "timeseries.h5", "structure.h5", "fields.h5", "model.h5"} <= names
+        unpack_run(tmp_path / f"bundle_{part}", tmp_path / part)
+        for name in names:
+            assert (tmp_path / part / name).read_bytes() == (here / name).read_bytes(), name
+        done = run_module("zfwarp.simulate", "--scene", "zebrafish_small", "--device", "cpu", "--steps", str(until),
+                          "--out", str(tmp_path / part), "--no-progress", "--no-pictures", "--resume")
+        assert done.returncode == 0, done.stderr[-2000:]
+        here, steps = tmp_path / part, until
+    assert _run(tmp_path / "straight", 60) == 0
+    moved, straight = (read_checkpoint(checkpoint_path(d, 60)).arrays for d in (here, tmp_path / "straight"))
+    assert moved.pop("resumed_from").tolist() == [30, 45] and straight.pop("resumed_from").size == 0
     assert moved.keys() == straight.keys()
     for name, array in straight.items():
         np.testing.assert_array_equal(moved[name], array, err_msg=name)
-    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
-    assert summary["resumed_from_steps"] == [30]
+    summary = json.loads((here / "summary.json").read_text())
+    assert summary["resumed_from_steps"] == [30, 45]
 
 
 def test_a_missing_cut_or_foreign_piece_is_refused_and_nothing_is_written(run_at_30, tmp_path):
