@@ -30,6 +30,7 @@ import warp as wp
 
 from zfwarp.config.errors import ConfigError, SolverError
 from zfwarp.fluid.grid import Grid
+from zfwarp.fluid.multigrid import MultigridPreconditioner
 from zfwarp.kernels import arrays, cg
 from zfwarp.kernels import multigrid as mg
 from zfwarp.kernels.mac import FLUID
@@ -98,8 +99,6 @@ class PressureSolver:
         wp.launch(cg.cell_codes, dim=grid.shape, device=device, inputs=[self.n, lumen_lo, lumen_hi, flags, self._codes])
         self.multigrid = None
         if preconditioner == "multigrid":
-            from zfwarp.fluid.multigrid import MultigridPreconditioner
-
             self.multigrid = MultigridPreconditioner(grid.shape, self._codes, real, device)
             self._z = vector()
         self.set_cells_per_thread(cells_per_thread or (DEFAULT_CELLS_PER_THREAD_CUDA if self.is_cuda

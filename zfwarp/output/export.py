@@ -11,11 +11,13 @@ from pathlib import Path
 
 from zfwarp.config.errors import ConfigError
 from zfwarp.fluid.grid import Grid
+from zfwarp.output.pictures import make_pictures
+from zfwarp.output.vtk import VTKSeries, fluid_image, structure_polydata
+from zfwarp.structure.model import load_h5
 
 
 def structure_model_of(run_dir: Path):
     """The structure model a run used: RUN_DIR/model.h5, or the model_file its summary names."""
-    from zfwarp.structure.model import load_h5
 
     path = run_dir / "model.h5"
     if not path.is_file():
@@ -29,8 +31,6 @@ def structure_model_of(run_dir: Path):
 def export_vtk(run_dir: str | Path) -> int:
     """Write RUN_DIR/vtk/ from RUN_DIR/fields.h5; returns the number of snapshots."""
     import h5py
-
-    from zfwarp.output.vtk import VTKSeries, fluid_image, structure_polydata
 
     run_dir = Path(run_dir)
     with h5py.File(run_dir / "fields.h5", "r") as f:
@@ -58,7 +58,6 @@ def run_pictures(out: Path) -> list[str]:
     if missing:
         return [f"no VTK series or pictures here ({', '.join(missing)} not installed): run python -m zfwarp.pictures "
                 f"{out} where they are"]
-    from zfwarp.output.pictures import make_pictures
 
     frames = export_vtk(out)
     report = make_pictures(out)

@@ -10,8 +10,18 @@ import time
 import numpy as np
 
 from zfwarp.config.device import real_types
+from zfwarp.config.parse import parse_section
+from zfwarp.config.scene import Scene
 from zfwarp.config.units import mmhg_to_dyn_cm2
+from zfwarp.coupling.transfer import IBCoupling
+from zfwarp.fluid.boundary import FluidBoundary
+from zfwarp.fluid.config import DampingConfig
+from zfwarp.fluid.grid import Grid
+from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
+from zfwarp.kernels.mac import FLUID
+from zfwarp.structure.body import IBStructure, LagrangianBody
+from zfwarp.structure.model import LAW_EXPONENTIAL
 from zfwarp.timestepping import FSIModel, scene_structure
 
 
@@ -46,8 +56,6 @@ class Timer:
 
 def bench_scene(cells, precision: str):
     """A tube-like fluid scene on the given grid: disc lumens, damping outside, h = 5 um."""
-    from zfwarp.config.parse import parse_section
-    from zfwarp.config.scene import Scene
 
     h = 5.0e-4
     nx, ny, nz = cells
@@ -70,12 +78,6 @@ def pressure_solvers(scene, real, device: str):
     lumens, solid cells and rtol; the damping does not enter it), and a random right-hand side
     that is zero in the solid cells (whose residual the CG never reduces)."""
     import warp as wp
-
-    from zfwarp.fluid.boundary import FluidBoundary
-    from zfwarp.fluid.config import DampingConfig
-    from zfwarp.fluid.grid import Grid
-    from zfwarp.fluid.poisson import PressureSolver
-    from zfwarp.kernels.mac import FLUID
 
     grid = Grid.from_config(scene.grid)
     boundary = FluidBoundary.from_config(grid, scene.boundary, DampingConfig(), scene.fluid.density_g_cm3,
@@ -230,9 +232,6 @@ def ib_fields(cells, precision: str, device: str):
     fluid solver (``--only ib``)."""
     import warp as wp
 
-    from zfwarp.config.device import real_types
-    from zfwarp.fluid.grid import Grid
-
     h = 5.0e-4
     grid = Grid(tuple(cells), h, (-cells[0] * h / 2, -cells[1] * h / 2, 0.0))
     real, _ = real_types(precision)
@@ -252,10 +251,6 @@ def bench_ib(rows, record, timer, grid, force, velocity, device, precision, repe
     row's note gives its largest difference from the atomic spread, relative to the largest force
     density."""
     import warp as wp
-
-    from zfwarp.coupling.transfer import IBCoupling
-    from zfwarp.structure.body import IBStructure, LagrangianBody
-    from zfwarp.structure.model import LAW_EXPONENTIAL
 
     word = 4 if precision == "float32" else 8
     field_bytes = sum(int(np.prod(grid.face_shape(a))) for a in range(3)) * word

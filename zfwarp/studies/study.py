@@ -13,14 +13,22 @@ from pathlib import Path
 
 from zfwarp.config.errors import ConfigError
 from zfwarp.studies.cluster import as_completed, device_resources
+from zfwarp.studies.study_measure import (
+    COMPARED,
+    covers,
+    device_class,
+    dominated,
+    read_run,
+    relative_l2,
+    window_metrics,
+)
+from zfwarp.studies.study_runs import RESULT, SIMULATE_DIR, bisect_point, done_record, run_simulate
 from zfwarp.studies.study_spec import stored_rows
 
 
 def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
     """label -> record of every variant the study runs (read back where done before)."""
     import tomli_w
-
-    from zfwarp.studies.study_runs import done_record, run_simulate
 
     records, futures = {}, {}
     for v in study.variants:
@@ -49,8 +57,6 @@ def run_variants(study, out: Path, client, chart_only: bool = False) -> dict:
 
 
 def _row(study, variant, record: dict, run_dir: Path) -> tuple[dict, dict | None]:
-    from zfwarp.studies.study_measure import covers, device_class, read_run, window_metrics
-
     row = {"label": variant.label, "source": "study" if variant.point is not None else "added",
            "run_dir": str(run_dir), "overrides": json.dumps(variant.values) if variant.values else "",
            "status": record.get("status", "ok"), "error": record.get("error", "")}
@@ -88,9 +94,6 @@ def _row(study, variant, record: dict, run_dir: Path) -> tuple[dict, dict | None
 
 
 def accuracy_table(study, out: Path, records: dict) -> list[dict]:
-    from zfwarp.studies.study_measure import COMPARED, dominated, relative_l2
-    from zfwarp.studies.study_runs import SIMULATE_DIR
-
     rows, series = [], {}
     for v in study.variants:
         run_dir = v.run_dir if v.point is None else out / "runs" / v.label / SIMULATE_DIR
@@ -209,8 +212,6 @@ PAPER_DT = ((5.0, 5e-7), (10.0, 2e-6))  # (h in um, dt in s): the paper's fine a
 
 def run_stability(study, out: Path, client, chart_only: bool = False) -> list[dict]:
     import dataclasses
-
-    from zfwarp.studies.study_runs import RESULT, bisect_point
 
     search = dataclasses.asdict(study.dt)
     results, futures = {}, {}

@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from zfwarp.studies.study_measure import largest_stable_dt
+from zfwarp.studies.study_spec import with_dt
 from zfwarp.studies.sweep_tasks import SIMULATE_DIR
 
 RESULT = "result.json"
@@ -87,9 +89,6 @@ def run_simulate(scene_toml: str, scene_hash: str, point_dir: str, device: str =
 def bisect_point(table: dict, label: str, search: dict, point_dir: str, device: str = "cpu") -> dict:
     """The largest stable dt of one stability point: its runs in point_dir/dt_<dt>/, one after the other."""
     import tomli_w
-
-    from zfwarp.studies.study_measure import largest_stable_dt
-    from zfwarp.studies.study_spec import with_dt
 
     runs = []
 

@@ -15,6 +15,9 @@ import sys
 import time
 from pathlib import Path
 
+from zfwarp.config.errors import ZfwarpError
+from zfwarp.valve.build import build_valve
+
 SIMULATE_DIR = "simulate"  # a simulate point's run directory, inside the point's directory
 
 
@@ -24,7 +27,6 @@ def scalars(summary: dict) -> dict:
 
 
 def _build_valve(scene, point_dir: Path, device: str) -> dict:
-    from zfwarp.valve.build import build_valve
     return scalars(build_valve(scene.valve, scene.tube, scene_hash=scene.hash).summary)
 
 
@@ -45,7 +47,6 @@ RUNNERS = {"build_valve": _build_valve, "simulate": _simulate}
 
 
 def one_line(err: BaseException) -> str:
-    from zfwarp.config.errors import ZfwarpError
     text = " ".join(str(err).split())
     return text if isinstance(err, ZfwarpError) else f"{type(err).__name__}: {text}"
 

@@ -18,6 +18,8 @@ import warp as wp
 
 from zfwarp.config.device import host_float64
 from zfwarp.config.errors import InstabilityError
+from zfwarp.kernels import arrays as k
+from zfwarp.output import write_state
 from zfwarp.timestepping.config import StabilityConfig
 
 
@@ -70,8 +72,6 @@ class DeviceReduction:
     array, recorded once and replayed; the arrays are kept, so the recorded pointers stay valid)."""
 
     def __init__(self, velocity, positions=None):
-        from zfwarp.kernels import arrays as k
-
         self.arrays = (*velocity, positions)
         device = velocity[0].device
         self.stats = wp.zeros(3, dtype=wp.float64, device=device)  # [max |u|, non-finite u, non-finite points]
@@ -116,7 +116,6 @@ class LastGoodState:
 
     def write(self, path, scene_hash: str) -> None:
         """``path`` (last_good_state.h5): the arrays and the step, time and scene hash, as attributes."""
-        from zfwarp.output import write_state
 
         write_state(path, self.host_arrays(), {"step": self.step, "time_s": self.time_s, "scene_hash": scene_hash})
 

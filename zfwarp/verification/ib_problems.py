@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from zfwarp.config.device import real_types
+from zfwarp.config.errors import InstabilityError, SolverError
 from zfwarp.config.parse import parse_section
 from zfwarp.config.scene import Scene
 from zfwarp.coupling.transfer import IBCoupling
@@ -17,6 +18,7 @@ from zfwarp.kernels import ib as ibk
 from zfwarp.structure.body import IBStructure, LagrangianBody
 from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.timestepping.integrator import IBIntegrator
+from zfwarp.timestepping.stability import StabilityMonitor
 from zfwarp.verification import Row, observed_order
 
 # The discrete conditions each kernel satisfies exactly (r = x - j summed over the integers j).
@@ -364,8 +366,6 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
 def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str,
                       scheme: str = "midpoint") -> bool:
     """True when the pressurized sphere runs ``steps`` steps of ``dt`` without the monitor tripping."""
-    from zfwarp.config.errors import InstabilityError
-    from zfwarp.timestepping.stability import StabilityMonitor
 
     width = 1.0e-2
     h = width / n
@@ -384,7 +384,6 @@ def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, 
     except InstabilityError:
         return False
     except Exception as err:  # a CG that cannot converge on a blown-up field is also instability
-        from zfwarp.config.errors import SolverError
 
         if isinstance(err, SolverError):
             return False
