@@ -158,14 +158,45 @@ def tabulate(out: Path, variants: list[tuple[str, str, float]], step: float) -> 
                                                         "forward_volume_nl", "peak_systole_s", "closure_s",
                                                         "diastole_s", "wall_time_s", "ms_per_step", "cycle")}
                            for k, s in summaries.items()}}
+    table["diastolic_load"] = {k: diastolic_load(out / k, s) for k, s in summaries.items() if s is not None}
     (out / "sensitivity.json").write_text(json.dumps(table, indent=1) + "\n")
     columns = list(rows[0].keys())
     with open(out / "sensitivity.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
-    (out / "sensitivity.md").write_text(markdown(rows, variants, names, step))
+    text = markdown(rows, variants, names, step)
+    loads = table["diastolic_load"]
+    if loads.get("baseline"):
+        text += ("\nThe diastolic instant the mechanics are read at (the structure snapshot nearest the summary's "
+                 "diastole_s) and the load on the closed valve there, P_Ao - P_V (timeseries.h5):\n\n"
+                 "| run | closure (s) | mechanics at t (s) | P_Ao - P_V (mmHg) | change | circ. stress / load "
+                 "| radial stress / load |\n|---|---|---|---|---|---|---|\n")
+        base = loads["baseline"]["load_mmhg"]
+        for label, d in loads.items():
+            if d is not None:
+                text += (f"| {label} | {fmt(d['closure_s'])} | {d['t_s']:.4f} | {d['load_mmhg']:.4g} | "
+                         f"{fmt(relative(d['load_mmhg'], base), True)} | {d['stress_circ_per_load']:.4g} | "
+                         f"{d['stress_radial_per_load']:.4g} |\n")
+    (out / "sensitivity.md").write_text(text)
     return table
+
+
+def diastolic_load(kept: Path, summary: dict) -> dict | None:
+    """The load on the closed valve, P_Ao - P_V, at the diastolic snapshot the mechanics are read at
+    (from the run's timeseries.h5), beside the mechanics' means there."""
+    import h5py
+    import numpy as np
+
+    mech = summary.get("mechanics_diastole")
+    if mech is None or not (kept / "timeseries.h5").is_file():
+        return None
+    with h5py.File(kept / "timeseries.h5", "r") as f:
+        t, p_ao, p_v = f["t_s"][...], f["p_ao_mmhg"][...], f["p_v_mmhg"][...]
+    load = float(np.interp(mech["t_s"], t, p_ao - p_v))
+    return {"t_s": mech["t_s"], "load_mmhg": load, "closure_s": summary.get("closure_s"),
+            "stress_circ_per_load": mech["stress_circ_mean"] / load,
+            "stress_radial_per_load": mech["stress_radial_mean"] / load}
 
 
 def fmt(value, percent=False):
