@@ -124,7 +124,32 @@ def relative(value, base):
     return None if value is None or base in (None, 0) else value / base - 1.0
 
 
-def tabulate(out: Path, variants: list[tuple[str, str, float]], step: float) -> dict:
+def mechanics_at(run_dir: Path, kept: Path, t_s: float) -> dict | None:
+    """The diastolic means of ``zfwarp.report`` (layer 1) at the structure snapshot nearest t_s, with
+    the load P_Ao - P_V there; from the run directory's structure.h5 and model (not kept)."""
+    import h5py
+    import numpy as np
+
+    from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
+    from zfwarp.output.export import structure_model_of
+    from zfwarp.output.snapshots import read_snapshots
+
+    if not (run_dir / "structure.h5").is_file() or not (kept / "timeseries.h5").is_file():
+        return None
+    model = structure_model_of(run_dir)
+    saved = read_snapshots(run_dir / "structure.h5", ("point_index", "positions_cm"))
+    positions = np.array(model.points_cm, dtype=float)
+    nearest = int(np.argmin(np.abs(saved["t_s"] - t_s)))
+    positions[saved["point_index"]] = saved["positions_cm"][nearest]
+    with h5py.File(kept / "timeseries.h5", "r") as f:
+        t, p_ao, p_v = f["t_s"][...], f["p_ao_mmhg"][...], f["p_v_mmhg"][...]
+    at = float(saved["t_s"][nearest])
+    return {"t_s": at, "load_mmhg": float(np.interp(at, t, p_ao - p_v)),
+            **mechanics_means(leaflet_mechanics(model, positions, layer=0))}
+
+
+def tabulate(out: Path, variants: list[tuple[str, str, float]], step: float, runs: Path,
+             fixed_t_s: float = 0.25) -> dict:
     """Rows per paper metric: baseline, each variant, the relative responses and the basis."""
     summaries = {}
     for label in ["baseline", *(v[0] for v in variants)]:
@@ -159,6 +184,9 @@ def tabulate(out: Path, variants: list[tuple[str, str, float]], step: float) -> 
                                                         "diastole_s", "wall_time_s", "ms_per_step", "cycle")}
                            for k, s in summaries.items()}}
     table["diastolic_load"] = {k: diastolic_load(out / k, s) for k, s in summaries.items() if s is not None}
+    # the same means at one instant for every run (the summary's instant moves with the closure)
+    table["mechanics_at_fixed_t"] = {"t_s": fixed_t_s, **{k: mechanics_at(runs / k, out / k, fixed_t_s)
+                                                           for k, s in summaries.items() if s is not None}}
     (out / "sensitivity.json").write_text(json.dumps(table, indent=1) + "\n")
     columns = list(rows[0].keys())
     with open(out / "sensitivity.csv", "w", newline="") as fh:
@@ -169,15 +197,26 @@ def tabulate(out: Path, variants: list[tuple[str, str, float]], step: float) -> 
     loads = table["diastolic_load"]
     if loads.get("baseline"):
         text += ("\nThe diastolic instant the mechanics are read at (the structure snapshot nearest the summary's "
-                 "diastole_s) and the load on the closed valve there, P_Ao - P_V (timeseries.h5):\n\n"
-                 "| run | closure (s) | mechanics at t (s) | P_Ao - P_V (mmHg) | change | circ. stress / load "
-                 "| radial stress / load |\n|---|---|---|---|---|---|---|\n")
+                 "diastole_s, halfway from the closure to the cycle's end) and the load on the closed valve there, "
+                 "P_Ao - P_V (timeseries.h5):\n\n"
+                 "| run | systole end (s) | closure (s) | mechanics at t (s) | P_Ao - P_V (mmHg) | change "
+                 "| circ. stress / load | radial stress / load |\n|---|---|---|---|---|---|---|---|\n")
         base = loads["baseline"]["load_mmhg"]
         for label, d in loads.items():
             if d is not None:
-                text += (f"| {label} | {fmt(d['closure_s'])} | {d['t_s']:.4f} | {d['load_mmhg']:.4g} | "
+                text += (f"| {label} | {fmt(d['systole_end_s'])} | {fmt(d['closure_s'])} | {d['t_s']:.4f} | {d['load_mmhg']:.4g} | "
                          f"{fmt(relative(d['load_mmhg'], base), True)} | {d['stress_circ_per_load']:.4g} | "
                          f"{d['stress_radial_per_load']:.4g} |\n")
+    fixed = table["mechanics_at_fixed_t"]
+    if fixed.get("baseline"):
+        keys = ("load_mmhg", "stretch_circ_mean", "stress_circ_mean", "stretch_radial_mean", "stress_radial_mean")
+        text += (f"\nThe same means for every run at one instant, the structure snapshot nearest t = {fixed_t_s:g} s "
+                 "(change against the baseline in brackets):\n\n| run | t (s) | " + " | ".join(keys)
+                 + " |\n|" + "---|" * (len(keys) + 2) + "\n")
+        for label, d in fixed.items():
+            if isinstance(d, dict):
+                text += (f"| {label} | {d['t_s']:.4f} | " + " | ".join(
+                    f"{d[k]:.4g} ({fmt(relative(d[k], fixed['baseline'][k]), True)})" for k in keys) + " |\n")
     (out / "sensitivity.md").write_text(text)
     return table
 
@@ -194,7 +233,8 @@ def diastolic_load(kept: Path, summary: dict) -> dict | None:
     with h5py.File(kept / "timeseries.h5", "r") as f:
         t, p_ao, p_v = f["t_s"][...], f["p_ao_mmhg"][...], f["p_v_mmhg"][...]
     load = float(np.interp(mech["t_s"], t, p_ao - p_v))
-    return {"t_s": mech["t_s"], "load_mmhg": load, "closure_s": summary.get("closure_s"),
+    return {"t_s": mech["t_s"], "load_mmhg": load, "systole_end_s": summary.get("systole_end_s"),
+            "closure_s": summary.get("closure_s"),
             "stress_circ_per_load": mech["stress_circ_mean"] / load,
             "stress_radial_per_load": mech["stress_radial_mean"] / load}
 
@@ -290,7 +330,7 @@ def main(argv=None) -> int:
             records.append(run_one(label, args.out / f"{label}.toml", args.out, args.runs, args.device,
                                    args.cycles, args.report_cycle))
         (args.out / "runs.json").write_text(json.dumps(records, indent=1) + "\n")
-    tabulate(args.out, variants, args.step)
+    tabulate(args.out, variants, args.step, args.runs)
     print((args.out / "sensitivity.md").read_text())
     return 0
 
