@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zfwarp.output.pictures import VIEWS, nearest, phase_name
-from zfwarp.output.render3d import Panel, load_fluid, load_snapshot, render, symmetric_range
+from zfwarp.output.render3d import VIEWS, Panel, load_fluid, load_snapshot, nearest, phase_name, render, symmetric_range
 
 FRAME_S = 0.25               # a frame's duration: 16 snapshots a cycle play in 4 s
 MOVIE_VIEWS = (VIEWS["side"], VIEWS["en_face"])

@@ -16,11 +16,22 @@ from pathlib import Path
 
 import numpy as np
 
-from zfwarp.analysis.cycle import AnalysisError, cycle_metrics, cycle_phase
+from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.units import ML_PER_UL
 from zfwarp.output import render3d
-from zfwarp.output.render3d import Panel, Snapshot, load_snapshot, percentile_range, render, symmetric_range
+from zfwarp.output.movie import write_movie
+from zfwarp.output.render3d import (
+    VIEWS,
+    Panel,
+    Snapshot,
+    load_snapshot,
+    nearest,
+    percentile_range,
+    phase_name,
+    render,
+    symmetric_range,
+)
 from zfwarp.output.vtk import read_pvd
 
 DEFAULT_INSTANTS = 6
@@ -31,9 +42,6 @@ DIRECTIONS = (("circumferential", "circ"), ("radial", "radial"))
 # the paper's three views of the flow figure: a slice x = 0 through the axis seen from the side (the
 # leaflets cut away in front of it, so the orifice shows), en face from the aorta with a slice at the
 # annulus z = 0, and the leaflets at an angle
-VIEWS = {"side": ("side view, slice x = 0", {"view": (1, 0, 0), "slice_axis": 0, "cutaway": True}),
-         "en_face": ("en face from the aorta, slice z = 0", {"view": (0, 0, 1), "up": (0, 1, 0), "slice_axis": 2}),
-         "angled": ("angled view", {"view": (1.0, -1.0, 1.2)})}
 PICTURES_3D = ("flow_cycle.png", "streamlines_cycle.png", "mechanics.png")
 
 
@@ -41,11 +49,6 @@ def read_timeseries(path: Path) -> tuple[dict, dict]:
     import h5py
     with h5py.File(path, "r") as f:
         return {k: f[k][()] for k in f}, {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-
-
-def nearest(entries: list, time_s: float):
-    """The (time, file) entry of a series nearest ``time_s``."""
-    return min(entries, key=lambda entry: abs(entry[0] - time_s))
 
 
 def write_png(path: Path, image: np.ndarray) -> None:
@@ -112,10 +115,6 @@ def flow_instants(fluid: list, window_s: tuple, count: int | None, cycle_name: s
         raise ConfigError(f"--instants {count}: expected 1 to {len(inside)}, the fluid snapshots in {cycle_name} "
                           f"({start * 1e3:.1f} to {end * 1e3:.1f} ms)")
     return [inside[i * len(inside) // count] for i in range(count)]
-
-
-def phase_name(time_s: float, metrics: dict | None) -> str:
-    return cycle_phase(time_s, metrics) if metrics is not None else ""
 
 
 # --- the pictures' panels ----------------------------------------------------------------------------
@@ -234,7 +233,6 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
     report["colour_ranges"]["mechanics.png"] = {field: {phase: list(r) for phase, r in by_phase.items()}
                                                 for field, by_phase in ranges.items()}
     if movie:
-        from zfwarp.output.movie import write_movie
         report["written"].update(write_movie(out, vtk_dir, fluid, structure, metrics, radius_um))
     else:
         report["skipped"]["movie"] = "--no-movie"

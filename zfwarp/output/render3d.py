@@ -13,7 +13,21 @@ from pathlib import Path
 
 import numpy as np
 
+from zfwarp.analysis.cycle import cycle_phase
 from zfwarp.structure.model import KIND_LEAFLET
+
+VIEWS = {"side": ("side view, slice x = 0", {"view": (1, 0, 0), "slice_axis": 0, "cutaway": True}),
+         "en_face": ("en face from the aorta, slice z = 0", {"view": (0, 0, 1), "up": (0, 1, 0), "slice_axis": 2}),
+         "angled": ("angled view", {"view": (1.0, -1.0, 1.2)})}
+
+
+def nearest(entries: list, time_s: float):
+    """The (time, file) entry of a series nearest ``time_s``."""
+    return min(entries, key=lambda entry: abs(entry[0] - time_s))
+
+
+def phase_name(time_s: float, metrics: dict | None) -> str:
+    return cycle_phase(time_s, metrics) if metrics is not None else ""
 
 UM_PER_CM = 1.0e4
 PANEL_PX = 512               # pixels per panel, a multiple of 16 so that an MP4 encoder keeps the frame size

@@ -6,38 +6,13 @@ smallest sizes (the pytest suite runs those). ``PROBLEMS`` maps names to problem
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from zfwarp.verification import fluid_problems, ib_problems
+from zfwarp.verification.rows import Row, observed_order
 
-
-@dataclass
-class Row:
-    name: str
-    device: str
-    precision: str
-    resolution: str
-    error: float
-    tolerance: float
-    order: float | None
-    passed: bool
-    note: str = ""
-
-    def as_json(self) -> dict:
-        return asdict(self)
-
-
-def observed_order(errors: list[float], resolutions: list[int]) -> list[float | None]:
-    """Order between each resolution and the one before: log(e0/e1) / log(n1/n0)."""
-    import math
-
-    orders: list[float | None] = [None]
-    for (e0, n0), (e1, n1) in zip(zip(errors, resolutions), zip(errors[1:], resolutions[1:])):
-        orders.append(math.log(e0 / e1) / math.log(n1 / n0) if e0 > 0 and e1 > 0 else None)
-    return orders
+__all__ = ["Row", "observed_order", "problems"]
 
 
 def problems():
-    from zfwarp.verification import fluid_problems, ib_problems
-
     return {
         "poisson": fluid_problems.poisson,
         "divergence": fluid_problems.divergence,

@@ -16,7 +16,8 @@ from zfwarp.fluid.config import LumenConfig
 from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.verification import Row, exact, observed_order
+from zfwarp.verification import exact
+from zfwarp.verification.rows import Row, observed_order
 
 DUCT_WIDTH_CM = 0.01  # a 100 um square duct, the scale of the zebrafish outflow tract
 DUCT_CELLS_ALONG = 8

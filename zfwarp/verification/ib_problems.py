@@ -19,7 +19,7 @@ from zfwarp.structure.body import IBStructure, LagrangianBody
 from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.timestepping.integrator import IBIntegrator
 from zfwarp.timestepping.stability import StabilityMonitor
-from zfwarp.verification import Row, observed_order
+from zfwarp.verification.rows import Row, observed_order
 
 # The discrete conditions each kernel satisfies exactly (r = x - j summed over the integers j).
 # IB_5's second moment is its K; its sum of squares is a constant whose value is reported.
