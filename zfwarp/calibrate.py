@@ -16,6 +16,7 @@ DIR/calibration.png (the path) and DIR/points/ (every evaluation's scene and res
 
 from __future__ import annotations
 
+import csv
 import functools
 import time
 from pathlib import Path
@@ -186,8 +187,6 @@ def write_chart(path: Path, log: list[dict], names: list[str], targets: dict, sc
 
 
 def main(argv=None) -> int:
-    import csv
-
     args = _parse(argv)
     scene = load_scene(args.scene)
     scene.require("valve", command="zfwarp.calibrate")

@@ -15,6 +15,7 @@ Exit code 0 when every run completed or stopped unstable (a result), 1 when a ru
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import time
@@ -146,7 +147,6 @@ def main(argv=None) -> int:
         labels = [v.label for v in study.variants]
         if args.reference not in labels:
             raise ConfigError(f"--reference {args.reference}: expected one of the runs ({', '.join(labels)})")
-        import dataclasses
         study = dataclasses.replace(study, reference=args.reference)
     out = args.out or Path("runs") / f"study-{args.study.stem}"
     _open_dir(out, study.kind, args.overwrite)

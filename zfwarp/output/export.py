@@ -6,6 +6,7 @@ made here, on the run's machine at the end or later by ``python -m zfwarp.pictur
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -52,8 +53,6 @@ def export_vtk(run_dir: str | Path) -> int:
 def run_pictures(out: Path) -> list[str]:
     """The VTK series, the PNGs and the movie of a finished run, where pyvista, matplotlib and imageio
     are installed; the lines that say what was written."""
-    import importlib.util
-
     missing = [m for m in ("pyvista", "matplotlib", "imageio") if importlib.util.find_spec(m) is None]
     if missing:
         return [f"no VTK series or pictures here ({', '.join(missing)} not installed): run python -m zfwarp.pictures "

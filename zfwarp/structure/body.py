@@ -3,6 +3,7 @@ force they exert (``IBStructure.compute_forces``, IBAMR's force generator)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,8 +72,6 @@ class LagrangianBody:
     @classmethod
     def from_model(cls, model) -> "LagrangianBody":
         """Take the FSI fields of any model that has them (e.g. zfwarp.valve's StructureModel)."""
-        import dataclasses
-
         return cls(**{f.name: np.asarray(getattr(model, f.name)) for f in dataclasses.fields(cls)})
 
 

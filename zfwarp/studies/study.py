@@ -6,6 +6,7 @@ bisections (``run_stability``, ``stability_chart``); the ``zfwarp study`` comman
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import time
@@ -211,8 +212,6 @@ PAPER_DT = ((5.0, 5e-7), (10.0, 2e-6))  # (h in um, dt in s): the paper's fine a
 
 
 def run_stability(study, out: Path, client, chart_only: bool = False) -> list[dict]:
-    import dataclasses
-
     search = dataclasses.asdict(study.dt)
     results, futures = {}, {}
     for p in study.points:
