@@ -1,5 +1,6 @@
 """``zfwarp pictures``: every picture and the movie of a tiny synthetic run exist and are not blank, the
-flow figures' instants lie evenly in the analysed cycle, the mechanics pairs share a colour range."""
+flow figures' instants lie evenly in the analysed cycle, the mechanics pairs share a colour range; and
+``zfwarp report`` on the same synthetic series marks each paper metric calibrated or predicted."""
 
 import json
 
@@ -161,3 +162,33 @@ def test_a_summary_of_format_1_counted_its_cycles_from_0():
 
     assert _summary_cycle({"cycle": 1}) == 2 and _summary_cycle({"cycle": 2, "format_version": 2}) == 2
     assert _summary_cycle({}) == -1 and _summary_cycle({"cycle": -1, "format_version": 1}) == -1
+
+
+@pytest.mark.parametrize("declared, marks", [(None, {"undeclared"}), ("", {"predicted"}),
+                                             ("stroke_volume_nl,q_max_ul_s", None)])
+def test_the_report_marks_each_paper_metric_by_the_waveforms_declaration(tmp_path, capsys, declared, marks):
+    """timeseries.h5 carries the inlet waveform's calibration_targets (absent: undeclared); zfwarp report
+    writes each paper metric's basis into summary.json and prints it beside the paper's value."""
+    from zfwarp.analysis.paper import PAPER_VALUES
+    from zfwarp.report import main as report_main
+
+    attrs = {"cycle_s": T, "tube_radius_cm": R, "density_g_cm3": 1.0, "viscosity_poise": 0.04, "scene": "tiny"}
+    if declared is not None:
+        attrs["calibration_targets"] = declared
+    write_timeseries(tmp_path / "timeseries.h5", series(), attrs)
+    assert report_main([str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = summary["paper_comparison"]
+    assert set(rows) == set(PAPER_VALUES) and summary["cycle"] == 2
+    assert rows["stroke_volume_nl"]["zfwarp"] == pytest.approx(summary["stroke_volume_nl"], rel=1e-12)
+    assert rows["stroke_volume_nl"]["relative_difference"] == pytest.approx(
+        summary["stroke_volume_nl"] / PAPER_VALUES["stroke_volume_nl"] - 1.0, rel=1e-12)
+    if marks is None:  # the declared two and the Reynolds number of the calibrated flow
+        assert {k for k, r in rows.items() if r["basis"] == "calibrated"} == {"stroke_volume_nl", "q_max_ul_s",
+                                                                              "re_max"}
+        assert rows["q_mean_ul_s"]["basis"] == "predicted"
+    else:
+        assert {r["basis"] for r in rows.values()} == marks
+    printed = capsys.readouterr().out
+    stroke = next(line for line in printed.splitlines() if line.startswith("stroke_volume_nl"))
+    assert stroke.split()[-1] == rows["stroke_volume_nl"]["basis"]
