@@ -94,7 +94,7 @@ def test_build_valve_full_disk(tmp_path, capsys, monkeypatch):
     def full(model, path):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr("zfwarp.build_valve.save_h5", full)
+    monkeypatch.setattr("zfwarp.structure.model.save_h5", full)
     code, lines = run_in_process(capsys, build_valve.main, "zfwarp build-valve", *args)
     assert code == 4 and lines == [f"zfwarp build-valve: error: {out / 'model.h5'}: cannot write (No space left "
                                    "on device); the disk is full: free space, then run again"]

@@ -9,7 +9,7 @@ from functools import lru_cache
 
 import pytest
 
-from zfwarp.verification import problems
+from zfwarp.verification.registry import problems
 
 PROBLEMS = [name for name in problems() if name != "cpu_gpu_agreement"]
 

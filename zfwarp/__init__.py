@@ -22,27 +22,33 @@ The names below are imported on first use, so ``import zfwarp`` stays light (no 
 
 __version__ = "0.1.0"
 
+import importlib
+
+
+def lazy_exports(package: str, exports: dict):
+    """A module ``__getattr__`` that imports each exported name from its module on first use, so
+    that importing the package stays light."""
+    def __getattr__(name):
+        if name not in exports:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        return getattr(importlib.import_module(exports[name]), name)
+    return __getattr__
+
+
 _API = {
     "load_scene": "zfwarp.config.scene",
     "scene_from_dict": "zfwarp.config.scene",
     "Scene": "zfwarp.config.scene",
-    "FSIModel": "zfwarp.timestepping",
-    "Simulation": "zfwarp.timestepping",
-    "Callback": "zfwarp.timestepping",
-    "Writer": "zfwarp.timestepping",
-    "IterationInterval": "zfwarp.timestepping",
-    "TimeInterval": "zfwarp.timestepping",
-    "WallTimeInterval": "zfwarp.timestepping",
-    "scene_structure": "zfwarp.timestepping",
+    "FSIModel": "zfwarp.timestepping.model",
+    "Simulation": "zfwarp.timestepping.simulation",
+    "Callback": "zfwarp.timestepping.callbacks",
+    "Writer": "zfwarp.timestepping.callbacks",
+    "IterationInterval": "zfwarp.timestepping.schedules",
+    "TimeInterval": "zfwarp.timestepping.schedules",
+    "WallTimeInterval": "zfwarp.timestepping.schedules",
+    "scene_structure": "zfwarp.timestepping.model",
     "scene_writers": "zfwarp.output.writers",
 }
 
 __all__ = ["__version__", *_API]
-
-
-def __getattr__(name):
-    if name not in _API:
-        raise AttributeError(f"module 'zfwarp' has no attribute {name!r}")
-    import importlib
-
-    return getattr(importlib.import_module(_API[name]), name)
+__getattr__ = lazy_exports("zfwarp", _API)

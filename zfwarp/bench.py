@@ -31,9 +31,7 @@ import numpy as np
 
 from zfwarp import __version__
 from zfwarp.cli import command_parser, run
-from zfwarp.config.device import device_description, real_types, resolve_device
 from zfwarp.config.errors import ConfigError
-from zfwarp.config.scene import load_scene
 from zfwarp.output import prepare_output_file, write_json
 from zfwarp.performance.timings import (
     Timer,
@@ -114,10 +112,13 @@ def main(argv=None) -> int:
     args = _parse(argv)
     import warp as wp
 
+    from zfwarp.config.device import real_types, resolve_device
+
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
     cells = args.cells or (PAPER_CELLS if is_cuda else CPU_CELLS)
     if args.scene is not None:  # the copy too is timed on the scene's grid
+        from zfwarp.config.scene import load_scene
 
         cells = tuple(load_scene(args.scene).grid.cells)
     repeat = args.repeat or (50 if is_cuda else 5)
@@ -161,6 +162,7 @@ def main(argv=None) -> int:
 
 def _report(args, argv, device: str, cells, repeat: int, rows: list, copy_gbs: float) -> int:
     """Print the table (and write --json); each row's bandwidth is also given as a fraction of the copy's."""
+    from zfwarp.config.device import device_description
 
     for row in rows:
         row["fraction_of_copy"] = None if row["gb_s"] is None else row["gb_s"] / copy_gbs

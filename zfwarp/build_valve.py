@@ -25,9 +25,6 @@ from zfwarp.config.errors import ConfigError, OutputError
 from zfwarp.config.parse import as_dict
 from zfwarp.config.scene import load_scene
 from zfwarp.output import error_reason, make_directory, output_error, write_json
-from zfwarp.output.pictures import render_leaflets
-from zfwarp.structure.model import KIND_TUBE, save_h5, write_vtp
-from zfwarp.valve.build import build_valve
 
 DEFAULT_SCENE = "zebrafish"
 
@@ -52,6 +49,7 @@ def _check_out(path: Path, overwrite: bool) -> None:
 def write_outputs(built, directory: Path, pictures: bool) -> dict:
     """All files of a build into ``directory``; returns the time each writer took. Without pyvista
     (a GPU machine may lack it) the VTK files are left out: the model file is what a run reads."""
+    from zfwarp.structure.model import KIND_TUBE, save_h5, write_vtp
     times = {}
     start = time.perf_counter()
     model, mesh = built.model, built.mesh
@@ -80,6 +78,7 @@ def write_outputs(built, directory: Path, pictures: bool) -> dict:
     times["write_vtp_s"] = round(time.perf_counter() - start, 3)
 
     if pictures:
+        from zfwarp.output.pictures import render_leaflets
         start = time.perf_counter()
         grid = lambda x: x.reshape(mesh.n, mesh.k_max, 3)
         render_leaflets(directory / "leaflets_loaded.png", grid(built.x_loaded),
@@ -139,6 +138,7 @@ def main(argv=None) -> int:
         raise ConfigError(f"--out {out}: cannot create the directory ({error_reason(err)})") from None
 
     try:
+        from zfwarp.valve.build import build_valve
         built = build_valve(scene.valve, scene.tube, scene_hash=scene.hash)
         built.summary.update({"scene": scene.name, "scene_file": scene.source, "scene_hash": scene.hash,
                               "pressure_mmhg": scene.valve.pressure_mmhg, "valve": as_dict(scene.valve),

@@ -14,7 +14,6 @@ import sys
 
 from zfwarp import __version__
 from zfwarp.config.errors import ZfwarpError
-from zfwarp.output import error_reason
 
 # command -> (module, one line on what it does)
 COMMANDS = {
@@ -60,6 +59,7 @@ def run(main, prog: str, argv=None) -> None:
         print(f"{prog}: interrupted", file=sys.stderr)
         sys.exit(130)
     except OSError as err:  # a file problem no command foresaw: still one line, naming the file
+        from zfwarp.output import error_reason
 
         where = f"{err.filename}: " if err.filename else ""
         print(f"{prog}: error: {where}{error_reason(err)}", file=sys.stderr)

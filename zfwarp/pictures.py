@@ -12,8 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from zfwarp.cli import command_parser, run
-from zfwarp.output.export import export_vtk
-from zfwarp.output.pictures import make_pictures
 
 
 def main(argv=None) -> int:
@@ -25,6 +23,8 @@ def main(argv=None) -> int:
                              "cycle (default 6, or every snapshot of the cycle where it holds fewer)")
     parser.add_argument("--no-movie", action="store_true", help="no movie of the cycle")
     args = parser.parse_args(argv)
+    from zfwarp.output.export import export_vtk
+    from zfwarp.output.pictures import make_pictures
     if not (args.run_dir / "vtk").is_dir() and (args.run_dir / "fields.h5").is_file():
         print(f"wrote {export_vtk(args.run_dir)} VTK snapshots from fields.h5 to {args.run_dir / 'vtk'}")
     report = make_pictures(args.run_dir, args.out, instants=args.instants, movie=not args.no_movie)

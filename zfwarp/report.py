@@ -14,19 +14,19 @@ from pathlib import Path
 
 import numpy as np
 
-from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
-from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
-from zfwarp.analysis.paper import comparison, comparison_table
 from zfwarp.cli import command_parser, run
 from zfwarp.config.errors import ConfigError
-from zfwarp.output import write_json
-from zfwarp.output.export import structure_model_of
-from zfwarp.output.snapshots import read_snapshots
 
 
 def valve_report(run_dir: Path, model=None, cycle: int = -1) -> tuple[dict, str]:
     """(summary keys, comparison text). Without a complete cycle or a valve: ({"metrics_error": why}, "")."""
     import h5py
+
+    from zfwarp.analysis.cycle import AnalysisError, cycle_metrics
+    from zfwarp.analysis.mechanics import leaflet_mechanics, mechanics_means
+    from zfwarp.analysis.paper import comparison, comparison_table
+    from zfwarp.output.export import structure_model_of
+    from zfwarp.output.snapshots import read_snapshots
 
     path = run_dir / "timeseries.h5"
     if not path.is_file():
@@ -67,6 +67,7 @@ def main(argv=None) -> int:
     if args.cycle == 0:
         raise ConfigError("--cycle 0: cycles count from 1, as the paper's (2 is its second); negative ones count "
                           "back from the last complete")
+    from zfwarp.output import write_json
 
     report, comparison = valve_report(args.run_dir, cycle=args.cycle)
     summary_path = args.run_dir / "summary.json"

@@ -15,10 +15,8 @@ from pathlib import Path
 
 from zfwarp import __version__
 from zfwarp.cli import command_parser, run
-from zfwarp.config.device import device_description, resolve_device
 from zfwarp.config.errors import ConfigError
 from zfwarp.output import prepare_output_file, write_json
-from zfwarp.verification import problems
 
 
 def _parse(argv):
@@ -47,6 +45,8 @@ def format_table(rows) -> str:
 def main(argv=None) -> int:
     args = _parse(argv)
     prepare_output_file(args.json, "--json", args.overwrite)
+    from zfwarp.config.device import device_description, resolve_device
+    from zfwarp.verification.registry import problems
 
     device = resolve_device(args.device)
     available = problems()
