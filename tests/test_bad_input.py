@@ -122,10 +122,11 @@ def test_unwritable_json_is_refused_before_any_work(tmp_path, run_module, comman
 
 
 def test_verify_full_disk_keeps_the_old_json(tmp_path, capsys, monkeypatch):
-    from zfwarp import verification
+    from zfwarp.verification import registry
+    from zfwarp.verification.rows import Row
 
-    row = verification.Row("fake", "cpu", "float64", "1", 0.0, 1.0, None, True)
-    monkeypatch.setattr(verification, "problems", lambda: {"fake": lambda device, precision, quick: [row]})
+    row = Row("fake", "cpu", "float64", "1", 0.0, 1.0, None, True)
+    monkeypatch.setattr(registry, "problems", lambda: {"fake": lambda device, precision, quick: [row]})
     path = tmp_path / "verify.json"
     path.write_text("{}")
 
