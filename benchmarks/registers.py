@@ -1,6 +1,6 @@
 """Registers and spills a thread of each kernel's forward CUDA function, without a GPU.
 
-    python benchmarks/registers.py [--arch 90] [zfwarp.kernels.mac zfwarp.kernels.ib ...]
+    python benchmarks/registers.py [--arch 90] [zfwarp.kernels.momentum zfwarp.kernels.spread ...]
 
 Warp writes a module's PTX for the given architecture (``wp.compile_aot_module``, no device needed);
 CUDA's ``ptxas -v`` then reports what each function uses. A kernel's register count bounds how many
@@ -20,8 +20,8 @@ from pathlib import Path
 
 import warp as wp
 
-DEFAULT_MODULES = ("zfwarp.kernels.mac", "zfwarp.kernels.cg", "zfwarp.kernels.multigrid", "zfwarp.kernels.ib",
-                   "zfwarp.kernels.arrays")
+DEFAULT_MODULES = tuple(f"zfwarp.kernels.{m}" for m in (
+    "momentum", "projection", "fluxes", "cg", "multigrid", "binning", "spread", "interpolate", "forces", "arrays"))
 ENTRY = re.compile(r"Compiling entry function '(\w+?)_cuda_kernel_forward'")
 USED = re.compile(r"Used (\d+) registers")
 SPILL = re.compile(r"(\d+) bytes spill stores")

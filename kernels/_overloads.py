@@ -1,12 +1,19 @@
-"""Explicit float32 and float64 overloads for generic kernels.
+"""Warp's process-wide options, and the float32 and float64 overloads of generic kernels.
 
-Declaring both at import puts them in the module from the start, so a module is built once for
-both precisions (Warp would otherwise rebuild it when a launch first asks for a new overload).
+Every kernel module imports this first. Options: no adjoint code (zfwarp never differentiates, and
+skipping it halves the cold compile), and info messages (module loads) kept quiet.
+
+Declaring both overloads at import puts them in the module from the start, so a module is built
+once for both precisions (Warp would otherwise rebuild it when a launch first asks for a new
+overload).
 """
 
 from typing import Any
 
 import warp as wp
+
+wp.config.enable_backward = False
+wp.config.log_level = wp.LOG_WARNING
 
 REAL_TYPES = (wp.float32, wp.float64)
 
@@ -24,3 +31,15 @@ def declare_real_overloads(*kernels) -> None:
     for kernel in kernels:
         for scalar in REAL_TYPES:
             wp.overload(kernel, [_concrete(arg.type, scalar) for arg in kernel.adj.args])
+
+
+def declare_point_overloads(*kernels) -> None:
+    """Declare each kernel's float32 and float64 overload for point kernels: an ``Any`` array whose
+    name is one of ``POINT_ARRAYS`` holds 3-vectors of the precision, every other ``Any`` its scalar."""
+    for kernel in kernels:
+        for scalar, vec in ((wp.float32, wp.vec3f), (wp.float64, wp.vec3d)):
+            wp.overload(kernel, [_concrete(arg.type, vec if arg.label in POINT_ARRAYS else scalar)
+                                 for arg in kernel.adj.args])
+
+
+POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position")

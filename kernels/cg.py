@@ -197,6 +197,17 @@ def cg_apply(
     block_add(s, PAP, pap)
 
 
+@wp.func
+def advance_cell(x: wp.array(dtype=Any), r: wp.array(dtype=Any), p: wp.array(dtype=Any), ap: wp.array(dtype=Any),
+                 c: int, alpha: wp.float64):
+    """x[c] += a p[c] and r[c] -= a Ap[c], a = alpha in the arrays' precision; returns the new r[c]."""
+    a = type(x[c])(alpha)
+    x[c] = x[c] + a * p[c]
+    rc = r[c] - a * ap[c]
+    r[c] = rc
+    return rc
+
+
 @wp.kernel
 def cg_update(
     x: wp.array(dtype=Any),
@@ -214,10 +225,7 @@ def cg_update(
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            a = type(x[c])(alpha)
-            x[c] = x[c] + a * p[c]
-            rc = r[c] - a * ap[c]
-            r[c] = rc
+            rc = advance_cell(x, r, p, ap, c, alpha)
             rr_c = wp.float64(rc) * wp.float64(rc)
             rr += rr_c
             rz += rr_c / wp.float64(jacobi_divisor(int(loop.code[c])))

@@ -27,8 +27,20 @@ from typing import Any
 import warp as wp
 
 from ._overloads import declare_real_overloads
-from .cg import (BB, PAP, RR, RZ, RZ_NEW, CellLoop, block_add, coded_diagonal, coded_stencil, jacobi_divisor,
-                 ratio_or_zero)
+from .cg import (
+    BB,
+    PAP,
+    RR,
+    RZ,
+    RZ_NEW,
+    CellLoop,
+    advance_cell,
+    block_add,
+    coded_diagonal,
+    coded_stencil,
+    jacobi_divisor,
+    ratio_or_zero,
+)
 from .mac import flat
 
 
@@ -81,10 +93,7 @@ def mg_cg_update(x: wp.array(dtype=Any), r: wp.array(dtype=Any), p: wp.array(dty
     for it in range(loop.per_thread):
         c = t + it * loop.threads
         if c < loop.size:
-            a = type(x[c])(alpha)
-            x[c] = x[c] + a * p[c]
-            rc = r[c] - a * ap[c]
-            r[c] = rc
+            rc = advance_cell(x, r, p, ap, c, alpha)
             z[c] = fine_jacobi(rc, int(loop.code[c]), omega)
             rr += wp.float64(rc) * wp.float64(rc)
     block_add(s, RR, rr)

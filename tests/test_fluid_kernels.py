@@ -147,10 +147,10 @@ def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_
 
 @pytest.mark.parametrize("block, blocks", [(1, 1), (64, 1), (16, 3)])
 def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block, blocks):
-    """kernels/mac.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a
+    """kernels/fluxes.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a
     plane's blocks summing its share (blocks of 16 or 64 as Warp runs them on the CPU when asked, one
     or several a plane), added to what the sums already hold."""
-    from zfwarp.kernels import mac
+    from zfwarp.kernels import fluxes
 
     rng = np.random.default_rng(4)
     w = rng.standard_normal((7, 5, 9))
@@ -159,7 +159,7 @@ def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block, 
     out = wp.array([1.0, -2.0, 3.0], dtype=wp.float64)
     wp.config.enable_cpu_blocks = block > 1
     try:
-        wp.launch(mac.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, inputs=[
+        wp.launch(fluxes.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, inputs=[
             wp.array(w, dtype=wp.float64), wp.vec3i(*planes), wp.array(masks, dtype=wp.int32), wp.float64(0.25),
             blocks * block, out])
     finally:

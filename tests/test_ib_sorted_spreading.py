@@ -59,11 +59,11 @@ def test_chunked_spread_of_crowded_columns_equals_the_atomic_spread(device, prec
     """Points crowded into a few columns of cells, as on the tube's wall: a chunk's window holds
     several points at several z offsets, fills up along z (a new window), and chunks end inside a
     cell and inside a column; with the discard bin's points at the end of the order."""
-    from zfwarp.kernels import ib as ibk
+    from zfwarp.kernels import spread as spread_kernels
 
     rng = np.random.default_rng(4)
     columns = np.array([[2, 3], [2, 4], [6, 1], [0, 0], [8, 6], [4, 4]])
-    per_column = ibk.CHUNK - 7
+    per_column = spread_kernels.CHUNK - 7
     cells = np.concatenate([np.column_stack([np.repeat(c[None], per_column, 0),
                                              rng.integers(-2, GRID.shape[2] + 2, per_column)]) for c in columns]
                            + [[[5, 2, -2], [5, 2, 4], [5, 2, 10]]])  # a sparse column: steps of 6 cells
@@ -77,7 +77,7 @@ def test_chunked_spread_of_crowded_columns_equals_the_atomic_spread(device, prec
     # slides up a column over more cells than a window spans, steps of 6 cells or more (a new
     # window), and cells of several points
     key = np.sort((cells[:, 0] * 100 + cells[:, 1]) * 100 + cells[:, 2])
-    chunks = [key[q:q + ibk.CHUNK] for q in range(0, len(key), ibk.CHUNK)]
+    chunks = [key[q:q + spread_kernels.CHUNK] for q in range(0, len(key), spread_kernels.CHUNK)]
     spans = [max(np.ptp(c[c // 100 == column]) for column in np.unique(c // 100)) for c in chunks]
     assert sum(span > 6 for span in spans) >= 2
     steps = np.concatenate([np.diff(c[c // 100 == column]) for c in chunks for column in np.unique(c // 100)])

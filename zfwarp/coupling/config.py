@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from zfwarp.config.parse import option
-from zfwarp.kernels import ib as ibk
+from zfwarp.kernels import delta
 
 
 @dataclass(frozen=True)
@@ -15,7 +15,7 @@ class IBConfig:
     model_file: str | None = option(None, doc="structure model (HDF5), as python -m zfwarp.build_valve writes "
                                     "it, relative paths from the working directory; without it, simulate "
                                     "builds the structure from the [valve] and [tube] blocks")
-    delta: str = option("IB_5", doc="regularized delta function", choices=tuple(ibk.KERNEL_NAMES))
+    delta: str = option("IB_5", doc="regularized delta function", choices=tuple(delta.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
     spreading: str = option("atomic", doc="how forces are spread, all with the same weights: atomic adds per "
                             "point; chunked (the points sorted into cells, a chunk's contributions summed in "

@@ -12,7 +12,17 @@ import warp as wp
 from zfwarp.config.device import RecordedLaunches
 from zfwarp.config.errors import ConfigError
 from zfwarp.fluid.grid import Grid
-from zfwarp.kernels import ib as ibk
+from zfwarp.kernels import binning, delta, interpolate, spread
+
+
+def point_grid(grid: Grid, kernel: int) -> delta.PointGrid:
+    """The grid as the transfer kernels see it: origin, 1 / h, the delta function, the sort's bins."""
+    points = delta.PointGrid()
+    points.origin = wp.vec3d(*grid.origin_cm)
+    points.inv_h = wp.float64(1.0 / grid.h_cm)
+    points.kernel = kernel
+    points.bins = wp.vec3i(*(n + 2 * binning.BIN_PAD for n in grid.shape))
+    return points
 
 
 class IBCoupling:
@@ -26,20 +36,19 @@ class IBCoupling:
     SPREADING = ("atomic", "chunked", "gather")
 
     def __init__(self, grid: Grid, kernel: str, device: str, spreading: str = "atomic"):
-        if kernel not in ibk.KERNEL_NAMES:
-            raise ConfigError(f"delta kernel {kernel!r}: expected one of {', '.join(ibk.KERNEL_NAMES)}")
+        if kernel not in delta.KERNEL_NAMES:
+            raise ConfigError(f"delta kernel {kernel!r}: expected one of {', '.join(delta.KERNEL_NAMES)}")
         if spreading not in self.SPREADING:
             raise ConfigError(f"spreading {spreading!r}: expected one of {', '.join(self.SPREADING)}")
         self.grid = grid
         self.kernel_name = kernel
-        self.kernel = ibk.KERNEL_NAMES[kernel]
+        self.kernel = delta.KERNEL_NAMES[kernel]
         self.spreading = spreading
         self.device = device
-        self.origin = wp.vec3d(*grid.origin_cm)
-        self.inv_h = wp.float64(1.0 / grid.h_cm)
+        self.point_grid = point_grid(grid, self.kernel)
         self.launches = RecordedLaunches(device)
         kinds = {"chunked": ChunkedSpreading, "gather": GatherSpreading}
-        self.sorted_spreading = (kinds[spreading](grid, self.kernel, device, self.launches)
+        self.sorted_spreading = (kinds[spreading](grid, self.point_grid, device, self.launches)
                                  if spreading in kinds else None)
 
     def sort(self, positions: wp.array) -> "PointSort | None":
@@ -54,18 +63,17 @@ class IBCoupling:
             if positions.shape[0]:
                 self.sorted_spreading.spread(sort or self.sort(positions), forces, force_density)
             return
-        self.launches.launch(ibk.spread, (3, positions.shape[0]),
-                             [positions, forces, self.origin, self.inv_h, self.kernel, *force_density])
+        self.launches.launch(spread.spread, (3, positions.shape[0]), [positions, forces, self.point_grid, *force_density])
 
     def interpolate(self, positions: wp.array, velocity, out: wp.array, sort: "PointSort | None" = None) -> None:
         """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with ``sort``
         (of the same positions) from its weights, without evaluating the kernel again."""
         if sort is not None:
-            self.launches.launch(ibk.interpolate_sorted, (3, sort.count),
-                                 [sort.weights, sort.keys, sort.order, sort.bins, *velocity, out])
+            self.launches.launch(interpolate.interpolate_sorted, (3, sort.count),
+                                 [sort.weights, sort.keys, sort.order, self.point_grid, *velocity, out])
             return
-        self.launches.launch(ibk.interpolate, (3, positions.shape[0]),
-                             [positions, self.origin, self.inv_h, self.kernel, *velocity, out])
+        self.launches.launch(interpolate.interpolate, (3, positions.shape[0]),
+                             [positions, self.point_grid, *velocity, out])
 
 
 @dataclass(frozen=True)
@@ -79,13 +87,12 @@ class PointSort:
     order: wp.array
     weights: wp.array
     values: wp.array
-    bins: wp.vec3i
     count: int
 
 
 class CellSort:
     """The points sorted by cell, for the sorted spreadings: each point binned into the cell that
-    holds it (a padding of ibk.BIN_PAD cells around the grid, so every cell whose points reach a face
+    holds it (a padding of binning.BIN_PAD cells around the grid, so every cell whose points reach a face
     has a bin; z fastest) with the bins' counts, a radix sort of (bin, point), and the points'
     weights in that order (``sorted_weights``: the windows of faces c - 2 .. c + 3 of their cell c).
     The bin arrays take 4 bytes a cell (of the padded grid), the point arrays 16 bytes and 57 words
@@ -93,14 +100,11 @@ class CellSort:
 
     REAL = {wp.vec3f: wp.float32, wp.vec3d: wp.float64}
 
-    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
-        self.kernel = kernel
+    def __init__(self, grid: Grid, points: delta.PointGrid, device: str, launches: RecordedLaunches):
+        self.point_grid = points
         self.device = device
-        self.origin = wp.vec3d(*grid.origin_cm)
-        self.inv_h = wp.float64(1.0 / grid.h_cm)
         self.launches = launches
-        self.bins = wp.vec3i(*(n + 2 * ibk.BIN_PAD for n in grid.shape))
-        n_bins = int(np.prod([n + 2 * ibk.BIN_PAD for n in grid.shape]))
+        n_bins = int(np.prod([n + 2 * binning.BIN_PAD for n in grid.shape]))
         self.sort_bits = n_bins.bit_length()  # the keys run to n_bins (the discard bin)
         self.counts = wp.zeros(n_bins + 1, dtype=wp.int32, device=device)
         self._sorts = {}
@@ -113,20 +117,17 @@ class CellSort:
             self._sorts[n, real] = PointSort(wp.zeros(2 * n, dtype=wp.int32, device=self.device),  # radix sort: 2n
                                              wp.zeros(2 * n, dtype=wp.int32, device=self.device),
                                              wp.zeros((3, 18, n), dtype=real, device=self.device),
-                                             wp.zeros((3, n), dtype=real, device=self.device), self.bins, n)
+                                             wp.zeros((3, n), dtype=real, device=self.device), n)
         sort = self._sorts[n, real]
         self.counts.zero_()
-        self.launches.launch(ibk.bin_points, n, [positions, self.origin, self.inv_h, self.bins, sort.keys, sort.order,
-                                                 self.counts])
+        self.launches.launch(binning.bin_points, n, [positions, self.point_grid, sort.keys, sort.order, self.counts])
         wp.utils.radix_sort_pairs(sort.keys, sort.order, n, end_bit=self.sort_bits)
-        self.launches.launch(ibk.sorted_weights, (3, n), [positions, sort.order, self.origin, self.inv_h,
-                                                          self.kernel, sort.weights])
+        self.launches.launch(binning.sorted_weights, (3, n), [positions, sort.order, self.point_grid, sort.weights])
         return sort
 
     def set_values(self, sort: PointSort, forces: wp.array) -> None:
         """sort.values = F_a / h^3 of each point in cell order."""
-        self.launches.launch(ibk.sorted_values, (3, sort.count),
-                             [forces, sort.order, self.inv_h * self.inv_h * self.inv_h, sort.values])
+        self.launches.launch(binning.sorted_values, (3, sort.count), [forces, sort.order, self.point_grid, sort.values])
 
 
 class GatherSpreading:
@@ -138,11 +139,10 @@ class GatherSpreading:
     # on the CPU, whose threads run one after another, the whole column
     FACES_PER_THREAD_CUDA = 16
 
-    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches,
+    def __init__(self, grid: Grid, points: delta.PointGrid, device: str, launches: RecordedLaunches,
                  faces_per_thread: int | None = None):
-        self.kernel = kernel
         self.launches = launches
-        self.cells = CellSort(grid, kernel, device, launches)
+        self.cells = CellSort(grid, points, device, launches)
         self.offsets = wp.zeros_like(self.cells.counts)
         self._faces = [n + 1 for n in grid.shape]  # the largest face array along each axis
         if faces_per_thread is None:
@@ -162,22 +162,22 @@ class GatherSpreading:
         wp.utils.array_scan(self.cells.counts, self.offsets, inclusive=False)
         # the run length and order are set by name at every launch: two run lengths can share a launch
         # size (and so a recorded launch)
-        self.launches.launch(ibk.spread_gather, self.launch_dim,
-                             [sort.weights, sort.values, self.offsets, sort.bins, self.kernel, self.faces_per_thread,
+        self.launches.launch(spread.spread_gather, self.launch_dim,
+                             [sort.weights, sort.values, self.offsets, self.cells.point_grid, self.faces_per_thread,
                               self.threads, self.y_first, *force_density],
                              faces_per_thread=self.faces_per_thread, threads=self.threads, y_first=self.y_first)
 
 
 class ChunkedSpreading:
     """Atomic spreading with the contributions summed in registers first: the points sorted by cell
-    (``CellSort``), then one thread per (chunk of ibk.CHUNK sorted points, component, x face of their
+    (``CellSort``), then one thread per (chunk of spread.CHUNK sorted points, component, x face of their
     window) adds one atomic a nonzero face of its window (``spread_chunked``)."""
 
-    def __init__(self, grid: Grid, kernel: int, device: str, launches: RecordedLaunches):
+    def __init__(self, grid: Grid, points: delta.PointGrid, device: str, launches: RecordedLaunches):
         self.launches = launches
-        self.cells = CellSort(grid, kernel, device, launches)
+        self.cells = CellSort(grid, points, device, launches)
 
     def spread(self, sort: PointSort, forces: wp.array, force_density) -> None:
         self.cells.set_values(sort, forces)
-        self.launches.launch(ibk.spread_chunked, (-(-sort.count // ibk.CHUNK), 3, 6),
-                             [sort.weights, sort.values, sort.keys, sort.count, sort.bins, *force_density])
+        self.launches.launch(spread.spread_chunked, (-(-sort.count // spread.CHUNK), 3, 6),
+                             [sort.weights, sort.values, sort.keys, sort.count, self.cells.point_grid, *force_density])

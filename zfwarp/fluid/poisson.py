@@ -1,8 +1,8 @@
 """The pressure Poisson solve: preconditioned conjugate gradients on the MAC cells.
 
 The operator A (h^2-scaled negative Laplacian with the lumen faces as Dirichlet boundaries, walls
-as Neumann) and the fused CG iteration are Warp kernels (``zfwarp.kernels.mac``,
-``zfwarp.kernels.cg``). Warp's own ``warp.optim.linear.cg`` was measured first: on the CPU each of
+as Neumann) and the fused CG iteration are Warp kernels (``zfwarp.kernels.cg``; the right-hand side
+in ``zfwarp.kernels.projection``). Warp's own ``warp.optim.linear.cg`` was measured first: on the CPU each of
 its dot products costs about 1 ms whatever the size (a tiled reduction), 2 ms an iteration even on
 a 256-cell grid, where these fused kernels take a few microseconds; see docs/fluid.md.
 

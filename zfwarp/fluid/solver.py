@@ -21,7 +21,7 @@ from zfwarp.fluid.boundary import FluidBoundary
 from zfwarp.fluid.config import PressureSolverConfig
 from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
-from zfwarp.kernels import mac
+from zfwarp.kernels import mac, momentum, projection
 from zfwarp.kernels.mac import FLUID, NEAR_SOLID
 
 AXES = ((0, 1, 2), (1, 0, 2), (2, 0, 1))  # (component, the other two)
@@ -46,7 +46,7 @@ def faces_in_one_allocation(grid: Grid, dtype, device: str) -> tuple[wp.array, t
 def ghost_faces(flags: np.ndarray, axis: int) -> np.ndarray:
     """The a-faces (i, j, k) whose momentum stencil reads a ghost value (the layer at each wall of
     the box) or the solid (a cell within one of a solid cell on either side): those that
-    ``mac.momentum_predict`` leaves to ``mac.momentum_predict_ghost``. Faces with a solid cell on
+    ``momentum.momentum_predict`` leaves to ``momentum.momentum_predict_ghost``. Faces with a solid cell on
     either side are left out: their u* is 0 from the start and nothing writes it (the solid-cell
     scenes' tube is most of their ghost list: 7 of 10 entries at 20 um, 12 of 13 at 10 um). Its
     tests, in numpy."""
@@ -97,7 +97,6 @@ class FluidSolver:
             raise ConfigError("solid cells in a box without a lumen (a singular pressure system): not supported; "
                               "open an inlet or outlet lumen")
         self.flags = wp.array(flags, dtype=wp.uint8, device=device)
-        self._face_strides = mac.face_strides6(*(s for a in range(3) for s in face_strides(grid.face_shape(a))))
         self.poisson = PressureSolver(grid, self.lumen_lo, self.lumen_hi, self.real, device,
                                       rtol=pressure_solver.rtol, max_iterations=pressure_solver.max_iterations,
                                       check_every=pressure_solver.check_every, singular=boundary.singular,
@@ -123,6 +122,8 @@ class FluidSolver:
                                   for k in boundary.damping)
 
         self.step_mean_velocity = None  # (u^n + u^{n+1}) / 2, once keep_step_mean_velocity asks for it
+        self.box = self._box()
+        self._step_scalars = None  # (dt_s, advection weights) of the FluidStep the recorded launches hold
         self._record_launches()
 
     @classmethod
@@ -142,49 +143,89 @@ class FluidSolver:
                    device, scene.pressure_solver, scene.time.advection)
 
     # -- the step ---------------------------------------------------------------------------
+    def _box(self) -> mac.Box:
+        """The cells and boundaries as the kernels see them (``kernels/mac.py``)."""
+        box = mac.Box()
+        box.n = self.n
+        box.face_strides = mac.face_strides6(*(s for a in range(3) for s in face_strides(self.grid.face_shape(a))))
+        box.flags = self.flags
+        box.flags_flat = self.flags.flatten()
+        box.lumen_lo = self.lumen_lo
+        box.lumen_hi = self.lumen_hi
+        box.damped = 0 if self.boundary.damping is None else 1
+        return box
+
+    def _face_axes(self, a: int, b: int, c: int) -> mac.FaceAxes:
+        axes = mac.FaceAxes()
+        axes.a, axes.b, axes.c = a, b, c
+        axes.strides_a, axes.strides_b, axes.strides_c = (face_strides(self.grid.face_shape(d)) for d in (a, b, c))
+        return axes
+
+    def fluid_step(self, dt_s: float, advection_weights: tuple[float, float] = (0.0, 0.0)) -> mac.FluidStep:
+        """The step's scalars for the kernels (float64; each kernel rounds them to its precision)."""
+        h = self.grid.h_cm
+        step = mac.FluidStep()
+        step.dt = dt_s
+        step.inv_h = 1.0 / h
+        step.nu = self.nu
+        step.inv_rho = 1.0 / self.rho
+        step.adv_new_weight, step.adv_old_weight = advection_weights
+        step.div_scale = self.rho * h / dt_s
+        step.grad_scale = dt_s / (self.rho * h)
+        return step
+
     def _record_launches(self) -> None:
-        """Record every launch of a step once; a step then only updates the scalars and replays.
+        """Record every launch of a step once; a step then replays them, and sets their ``FluidStep``
+        only when dt or the advection weights change.
 
         Replaying a recorded launch skips Warp's per-launch overload resolution and argument
         packing (measured on the CPU: about 30 us a launch generic, 6 us replayed).
         """
-        r, h, state = self.real, self.grid.h_cm, self.state
+        state, box = self.state, self.box
         q = state.velocity
-        use_damping = 0 if self.boundary.damping is None else 1
-        placeholder = r(0.0)
+        placeholder = self.fluid_step(1.0)
         flags = self.flags.numpy()
         self._ghost_faces = [wp.array(ghost_faces(flags, a), dtype=wp.vec3i, device=self.device) for a in range(3)]
         self._momentum = []
         flat = lambda arrays: [x.flatten() for x in arrays]  # noqa: E731  (views: the interior kernels index flat)
-        set_each_step = [placeholder] * 3  # adv_new_weight, adv_old_weight, dt
-        constants = [r(1.0 / h), r(self.nu), r(1.0 / self.rho)]
         for a, b, c in AXES:
-            interior = [*flat((q[a], q[b], q[c])), a, b, c, self.n,
-                        *(face_strides(self.grid.face_shape(d)) for d in (a, b, c)), self.flags,
-                        *flat((state.force[a], self._damping[a])), use_damping, self._adv_prev[a].flatten(),
-                        *set_each_step, *constants, self._q_star[a].flatten()]
-            ghost = [self._ghost_faces[a], q[a], q[b], q[c], a, b, c, self.n, self.lumen_lo, self.lumen_hi, self.flags,
-                     state.force[a], self._damping[a], use_damping, self._adv_prev[a], *set_each_step, *constants,
-                     self._q_star[a]]
-            self._momentum.append(wp.launch(mac.momentum_predict, dim=self.grid.face_shape(a), device=self.device,
-                                            record_cmd=True, inputs=interior))
-            self._momentum.append(wp.launch(mac.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
+            axes = self._face_axes(a, b, c)
+            interior = [*flat((q[a], q[b], q[c])), axes, box, *flat((state.force[a], self._damping[a])),
+                        self._adv_prev[a].flatten(), placeholder, self._q_star[a].flatten()]
+            ghost = [self._ghost_faces[a], q[a], q[b], q[c], axes, box, state.force[a], self._damping[a],
+                     self._adv_prev[a], placeholder, self._q_star[a]]
+            self._momentum.append(wp.launch(momentum.momentum_predict, dim=self.grid.face_shape(a),
+                                            device=self.device, record_cmd=True, inputs=interior))
+            self._momentum.append(wp.launch(momentum.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
                                             device=self.device, record_cmd=True, inputs=ghost))
-        self._rhs = wp.launch(mac.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
-                              inputs=[*flat(self._q_star), self.n, self._face_strides, self.lumen_lo, self.lumen_hi,
-                                      placeholder, self.lumen_pressure, self.poisson.rhs])
+        self._rhs = wp.launch(projection.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
+                              inputs=[*flat(self._q_star), box, placeholder, self.lumen_pressure, self.poisson.rhs])
         self._record_projection()
 
     def _record_projection(self) -> None:
         mean = self.step_mean_velocity or (wp.zeros(1, dtype=self.real, device=self.device),) * 3
         self._project = [
-            wp.launch(mac.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[self._q_star[a].flatten(), a, self.n, face_strides(self.grid.face_shape(a)),
-                              self.lumen_lo, self.lumen_hi, self.flags.flatten(), self.poisson.solution,
-                              self.lumen_pressure,
-                              self.real(0.0), int(self.step_mean_velocity is not None), mean[a].flatten(),
-                              self.state.velocity[a].flatten()])
+            wp.launch(projection.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
+                      inputs=[self._q_star[a].flatten(), self._face_axes(*AXES[a]), self.box, self.poisson.solution,
+                              self.lumen_pressure, self.fluid_step(1.0), int(self.step_mean_velocity is not None),
+                              mean[a].flatten(), self.state.velocity[a].flatten()])
             for a in range(3)]
+        self._step_scalars = None
+
+    def _set_step(self, dt_s: float) -> None:
+        """Give the recorded launches this step's ``FluidStep`` where dt or the advection weights changed."""
+        if not self.advection:
+            weights = (0.0, 0.0)
+        elif self.state.step == 0:
+            weights = (1.0, 0.0)  # forward Euler until there is a previous advective term
+        else:
+            weights = (1.5, -0.5)
+        if self._step_scalars == (dt_s, weights):
+            return
+        step = self.fluid_step(dt_s, weights)
+        for cmd in (*self._momentum, self._rhs, *self._project):
+            cmd.set_param_by_name("step", step)
+        self._step_scalars = (dt_s, weights)
 
     def keep_step_mean_velocity(self) -> tuple[wp.array, wp.array, wp.array]:
         """From now on each step also leaves (u^n + u^{n+1}) / 2 on the faces (these 3 arrays,
@@ -222,28 +263,19 @@ class FluidSolver:
     # the step's phases, each on its own for the benchmarks (zfwarp.bench); a step runs them in order
     def enqueue_predictor(self, dt_s: float) -> None:
         """u* (step 1 of the module's docstring): the three components' momentum kernels."""
-        r = self.real
-        if not self.advection:
-            weights = (0.0, 0.0)
-        elif self.state.step == 0:
-            weights = (1.0, 0.0)  # forward Euler until there is a previous advective term
-        else:
-            weights = (1.5, -0.5)
+        self._set_step(dt_s)
         for cmd in self._momentum:
-            cmd.set_param_by_name("adv_new_weight", r(weights[0]))
-            cmd.set_param_by_name("adv_old_weight", r(weights[1]))
-            cmd.set_param_by_name("dt", r(dt_s))
             cmd.launch()
 
     def enqueue_pressure_rhs(self, dt_s: float) -> None:
         """The Poisson right-hand side from div u* and the lumen pressures (step 2, before the solve)."""
-        self._rhs.set_param_by_name("div_scale", self.real(self.rho * self.grid.h_cm / dt_s))
+        self._set_step(dt_s)
         self._rhs.launch()
 
     def enqueue_projection(self, dt_s: float) -> None:
         """u = u* - (dt / rho) G p (step 3)."""
+        self._set_step(dt_s)
         for cmd in self._project:
-            cmd.set_param_by_name("grad_scale", self.real(dt_s / (self.rho * self.grid.h_cm)))
             cmd.launch()
 
     def zero_force(self) -> None:
@@ -281,7 +313,6 @@ class FluidSolver:
 
     def divergence_numpy(self) -> np.ndarray:
         div = wp.zeros(self.grid.shape, dtype=self.real, device=self.device)
-        wp.launch(mac.divergence, dim=self.grid.shape, device=self.device,
-                  inputs=[*(q.flatten() for q in self.state.velocity), self._face_strides,
-                          self.real(1.0 / self.grid.h_cm), div])
+        wp.launch(projection.divergence, dim=self.grid.shape, device=self.device,
+                  inputs=[*(q.flatten() for q in self.state.velocity), self.box, self.fluid_step(1.0), div])
         return div.numpy().astype(np.float64)

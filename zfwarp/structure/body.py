@@ -12,11 +12,8 @@ import warp as wp
 
 from zfwarp.config.device import RecordedLaunches, real_types
 from zfwarp.config.errors import ConfigError
-from zfwarp.kernels import ib as ibk
-from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR, load_h5
-
-if (LAW_EXPONENTIAL, LAW_LINEAR) != (ibk.LAW_EXPONENTIAL, ibk.LAW_LINEAR):
-    raise ImportError("the link-law codes of zfwarp.structure.model and zfwarp.kernels.ib differ")
+from zfwarp.kernels import forces as force_kernels
+from zfwarp.structure.model import load_h5
 
 
 def load_body(path: str | Path) -> LagrangianBody:
@@ -104,11 +101,11 @@ class IBStructure:
         """Elastic force (dyn) on every point at ``positions``; returns ``self.forces``."""
         self.forces.zero_()
         if self.link_ends.shape[0]:
-            self.launches.launch(ibk.link_forces, self.link_ends.shape[0],
+            self.launches.launch(force_kernels.link_forces, self.link_ends.shape[0],
                                  [positions, self.link_ends, self.link_law, self.link_rest, self.link_kappa,
                                   self.link_eta, self.forces])
         if self.target_point.shape[0]:
-            self.launches.launch(ibk.target_forces, self.target_point.shape[0],
+            self.launches.launch(force_kernels.target_forces, self.target_point.shape[0],
                                  [positions, self.target_point, self.target_stiffness, self.target_position,
                                   self.forces])
         return self.forces

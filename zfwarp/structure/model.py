@@ -1,6 +1,7 @@
 """The FSI structure: one plain data structure of numpy arrays (CGS), with HDF5 and VTK (.vtp) I/O.
 
-Link laws (the tension acts along the link, equal and opposite on its two ends):
+Link laws (the tension acts along the link, equal and opposite on its two ends; their codes are
+the one table in ``zfwarp.kernels.laws``, plain Python that the force kernel reads too):
   LAW_EXPONENTIAL: tension = kappa (exp(eta (L/R - 1)) - 1) for L > R, else 0;
   LAW_LINEAR:      tension = kappa (L/R - 1), kappa = k_rel (dyn) = spring constant (dyn/cm) x R.
 Targets pull their point toward a fixed position: F = k (X_target - X).
@@ -14,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-LAW_EXPONENTIAL, LAW_LINEAR = 0, 1
+from zfwarp.kernels.laws import LAW_EXPONENTIAL, LAW_LINEAR  # noqa: F401  (the structure format's codes)
+
 DIRECTION_CIRC, DIRECTION_RADIAL, DIRECTION_CROSS_LAYER, DIRECTION_TUBE = 0, 1, 2, 3
 KIND_LEAFLET, KIND_TUBE = 0, 1
 FORMAT_VERSION = 1

@@ -9,7 +9,7 @@ import warp as wp
 from zfwarp.config.errors import ConfigError
 from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.kernels import ib as ibk
+from zfwarp.kernels import forces as point_kernels
 from zfwarp.structure.body import IBStructure
 
 
@@ -61,14 +61,14 @@ class IBIntegrator:
         where = x
         if self.scheme == "midpoint":
             c.interpolate(x, fluid.state.velocity, self._u_start)
-            s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_start, r(0.5 * dt_s), self._half],
+            s.launches.launch(point_kernels.axpy_points, s.n_points, [x, self._u_start, r(0.5 * dt_s), self._half],
                               a=r(0.5 * dt_s))
             where = self._half
         sort = c.sort(where) if s.n_points else None  # for a sorted spreading: its weights serve J too
         c.spread(where, s.compute_forces(where), fluid.state.force, sort)
         fluid.enqueue_step(dt_s)
         c.interpolate(where, self._velocity_moved, self._u_step, sort)
-        s.launches.launch(ibk.axpy_points, s.n_points, [x, self._u_step, r(dt_s), x], a=r(dt_s))
+        s.launches.launch(point_kernels.axpy_points, s.n_points, [x, self._u_step, r(dt_s), x], a=r(dt_s))
 
     def account_step(self, dt_s: float) -> None:
         self.fluid.account_step(dt_s)

@@ -32,7 +32,7 @@ from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.fluid.boundary import lumen_mask
 from zfwarp.fluid.config import LumenConfig
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.kernels import mac
+from zfwarp.kernels import fluxes
 from zfwarp.structure.body import IBStructure, LagrangianBody, load_body
 from zfwarp.structure.model import StructureModel, load_h5
 from zfwarp.timestepping.graphs import StepGraphs
@@ -164,7 +164,7 @@ class FSIModel:
         masks = (self.fluid.boundary.lumen_lo, self._ring_mask(), self.fluid.boundary.lumen_hi)
         self._flux_masks = wp.array(np.stack(masks).astype(np.int32), dtype=wp.int32, device=device)
         block, blocks = (FLUX_BLOCK_CUDA, FLUX_BLOCKS_CUDA) if wp.get_device(device).is_cuda else (1, 1)
-        self._flux_launch = wp.launch(mac.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, device=device,
+        self._flux_launch = wp.launch(fluxes.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, device=device,
                                       record_cmd=True, inputs=[self.fluid.state.velocity[2], self._flux_planes,
                                                                self._flux_masks, wp.float64(grid.h_cm ** 2),
                                                                blocks * block, self._fluxes])

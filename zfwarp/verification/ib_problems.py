@@ -14,7 +14,7 @@ from zfwarp.config.scene import Scene
 from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.kernels import ib as ibk
+from zfwarp.kernels import delta
 from zfwarp.structure.body import IBStructure, LagrangianBody
 from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.timestepping.integrator import IBIntegrator
@@ -33,8 +33,8 @@ MOMENTS = {
 
 def phi_values(kernel: str, r: np.ndarray, device: str) -> np.ndarray:
     out = wp.zeros(r.size, dtype=wp.float64, device=device)
-    wp.launch(ibk.phi_table, dim=r.size, device=device,
-              inputs=[wp.array(r.ravel(), dtype=wp.float64, device=device), ibk.KERNEL_NAMES[kernel], out])
+    wp.launch(delta.phi_table, dim=r.size, device=device,
+              inputs=[wp.array(r.ravel(), dtype=wp.float64, device=device), delta.KERNEL_NAMES[kernel], out])
     return out.numpy().reshape(r.shape)
 
 
@@ -75,7 +75,7 @@ def ib_adjoint(device: str, precision: str, quick: bool) -> list[Row]:
     vec = wp.vec3d if precision == "float64" else wp.vec3f
     grid = Grid((12, 10, 14), 1.0e-3, (-6.0e-3, -5.0e-3, 0.0))
     rows = []
-    for kernel in ibk.KERNEL_NAMES:
+    for kernel in delta.KERNEL_NAMES:
         rng, points = _random_setup(grid, 200, seed=11, margin_cells=-1.0)
         forces = rng.standard_normal((200, 3))
         coupling = IBCoupling(grid, kernel, device)
@@ -107,7 +107,7 @@ def ib_interp_order(device: str, precision: str, quick: bool) -> list[Row]:
     points = L * (0.3 + 0.4 * rng.random((100, 3)))  # well inside the box: no wall in any support
     exact = np.stack([np.sin(k * points[:, 0]) * np.cos(k * points[:, 1]) * np.cos(k * points[:, 2])] * 3, 1)
     rows = []
-    for kernel in ibk.KERNEL_NAMES:
+    for kernel in delta.KERNEL_NAMES:
         errors = []
         for n in sizes:
             grid = Grid((n, n, n), L / n)
