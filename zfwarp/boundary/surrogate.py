@@ -1,49 +1,36 @@
 """Calibrating the ventricular-pressure reconstruction against an FSI run, through a 0D surrogate.
 
-    python -m zfwarp.boundary.surrogate RUN_DIR/timeseries.h5 [--out configs/ventricular_pressure_calibrated.csv]
+    python -m zfwarp.boundary.surrogate RUN_DIR/timeseries.h5 [--cycle 2] [--startup integrated]
+        [--out configs/ventricular_pressure_calibrated.csv]
 
 The reconstruction (``reconstruction.py``) was tuned with an ideal-diode valve of resistance R_v =
-4.2e5 dyn s/cm^5 toward Hu et al.'s aortic pressures. The FSI valve is not that diode: it opens
-wider (1.3e5 at peak flow, measured) and its resistance grows as it closes. Driven by the shipped
-curve, the FSI's P_Ao therefore rises to 2.6 mmHg (paper 2.14) and the closing load to 1.6 mmHg.
+4.2e5 dyn s/cm^5. The FSI valve is not that diode: it opens wider (1.3e5 at peak flow, measured)
+and its resistance grows as it closes, so driven by the reconstruction the FSI's P_Ao rises to
+2.6 mmHg (Hu et al.'s 2.08).
 
-This module fits a valve law to one FSI run's forward flow,
+This module fits a valve law to one FSI run's forward flow in one cycle,
 
     Q = dP^2 / (R_0 dP + c),      dP = P_V - P_out > 0,
 
 (resistance R_0 + c / dP: open at large dP, closing at small); after forward flow, a reversed dP
 drives Q = dP / R_close back until the run's closing volume has passed, then Q = 0 (closed). It
-integrates that with the authors'
-RCR outlet and start-up (``rcr.RCROutlet``, the same code the FSI uses) for two cycles. It then
-moves two waveform parameters, the systolic peak ``p_sys_mmhg`` and the end of relaxation
-``t_relax_s`` (how long systole lasts), until the surrogate's second cycle has the paper's P_Ao max
-(2.14 mmHg) and misses its stroke volume (266 nl) and mean P_Ao (1.10 mmHg) by equal relative
-amounts, on opposite sides.
+integrates that with the authors' RCR outlet and the run's start-up (``rcr.RCROutlet``, the same
+code the FSI uses) to that cycle, and moves two waveform parameters, the systolic peak
+``p_sys_mmhg`` and the end of relaxation ``t_relax_s`` (how long systole lasts), until the
+surrogate's cycle has the authors' inputs for their outlet (``TARGETS``): Hu et al.'s aortic maximum,
+2.08 mmHg, and a stroke volume of 266 nl. Nothing of the paper's FSI results enters.
 
-Why not both exactly: in a periodic state the Windkessel's mean pressure is R_d SV / T, so SV =
-266 nl holds only with mean P_wk = 2.119e6 x 266e-6 / 0.32 dyn/cm^2 = 1.32 mmHg, and mean P_Ao
-= 1.40 mmHg (Hu et al.'s 1.39, the value the authors tuned their RCR to). The paper's 1.10 with
-266 nl means its second cycle was still charging the Windkessel; a waveform cannot give both
-in a state that repeats. The curve then has those three (CALIBRATE_KEYS) and the reconstruction's
-own paper inputs (stroke volume, peak gradient) calibrated; the other metrics are predictions of
-the FSI run with the curve, not of this surrogate, which lacks the valve's opening dynamics and the
+The curve written declares as calibrated (``# calibration_targets``) the stroke volume, P_Ao max and
+mean P_Ao (in a state that repeats the Windkessel's mean pressure is R_d SV / T, so 266 nl fixes
+the mean P_Ao near Hu et al.'s 1.39 mmHg: not an independent number) and what the reconstruction it
+starts from was built from (the peak gradient). Every other metric of an FSI run driven by it is a
+prediction: of the FSI, not of this surrogate, which lacks the valve's opening dynamics and the
 fluid's inertia.
-
-``--cycle 2 --method minimax --source-waveform CURVE`` calibrates for scenes reported on their
-second cycle instead (docs/boundary.md section 4b): the law is fitted to the run's second cycle,
-each metric's surrogate value is corrected by the ratio run / surrogate at the run's own curve, and
-p_sys, t_relax and t_peak move until the worst relative miss of the eight flow and pressure metrics
-(MINIMAX_KEYS) is as small as it gets: all eight are then calibration targets, and only the
-mechanics and the Reynolds numbers (which follow from Q) are left as predictions.
-
-Each curve written declares its calibration targets in its header (``# calibration_targets = ...``,
-``waveform.read_calibration_targets``), so a run's report marks each metric calibrated or predicted.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +39,6 @@ from zfwarp.analysis.cycle import cycle_metrics
 from zfwarp.analysis.paper import PAPER_VALUES
 from zfwarp.boundary import reconstruction
 from zfwarp.boundary.rcr import PAPER_INPUTS, RCROutlet, RCRParameters, derive_rcr_parameters
-from zfwarp.boundary.waveform import read_calibration_targets
 from zfwarp.cli import command_parser, run
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.units import DYN_CM2_PER_MMHG
@@ -146,77 +132,37 @@ def surrogate_metrics(prm, law, rcr=None, cycle: int = 2, hold_during_startup: b
     return cycle_metrics(series, prm.cycle_s, cycle=cycle, **_RE_INPUTS)
 
 
-#: The second-cycle metrics the two-parameter calibration fits (calibration targets, not predictions).
-CALIBRATE_KEYS = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg")
+#: The calibration targets: the authors' inputs for their outlet (Hu et al.'s aortic maximum, 266 nl).
+TARGETS = {"stroke_volume_nl": reconstruction.TARGETS["stroke_volume_nl"],
+           "p_ao_max_mmhg": reconstruction.TARGETS["aortic_max_mmhg"]}
+#: What the calibration moves.
+PARAMETERS = ("p_sys_mmhg", "t_relax_s")
+#: The metrics a curve of this calibration declares calibrated: the targets and the mean P_Ao they fix.
+DECLARED = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg")
 
 
-def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None = None, rcr=None):
-    """p_sys and t_relax: P_Ao max = the paper's; SV and mean P_Ao off by equal and opposite fractions."""
+def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None = None, rcr=None, cycle: int = 2,
+              hold_during_startup: bool = True):
+    """p_sys and t_relax such that the surrogate's cycle ``cycle`` meets ``TARGETS``; returns the
+    parameters (the rest as ``prm``, default the shipped reconstruction) and that cycle's metrics."""
     from scipy.optimize import least_squares
 
     prm = prm or reconstruction.SHIPPED
-    paper = PAPER_VALUES
 
     def with_x(x):
-        return dataclasses.replace(prm, p_sys_mmhg=float(x[0]), t_relax_s=float(x[1]))
+        return dataclasses.replace(prm, **{name: float(v) for name, v in zip(PARAMETERS, x)})
+
+    def metrics(x):
+        return surrogate_metrics(with_x(x), law, rcr, cycle=cycle, hold_during_startup=hold_during_startup)
 
     def residual(x):
-        m = surrogate_metrics(with_x(x), law, rcr)
-        return [m["stroke_volume_nl"] / paper["stroke_volume_nl"] + m["p_ao_mean_mmhg"] / paper["p_ao_mean_mmhg"] - 2.0,
-                m["p_ao_max_mmhg"] / paper["p_ao_max_mmhg"] - 1.0]
+        m = metrics(x)
+        return [m[k] / v - 1.0 for k, v in TARGETS.items()]
 
     lower = [prm.p_dia_mmhg + 0.5, prm.t_peak_s + 0.01]
     sol = least_squares(residual, [prm.p_sys_mmhg, prm.t_relax_s], bounds=(lower, [10.0, prm.cycle_s - 0.05]),
-                        x_scale=[0.1, 0.01], diff_step=1e-3, xtol=1e-8)
-    best = with_x(sol.x)
-    return best, surrogate_metrics(best, law, rcr)
-
-
-#: The second-cycle flow and pressure metrics the minimax calibration fits (calibration targets, not predictions).
-MINIMAX_KEYS = ("stroke_volume_nl", "q_max_ul_s", "q_mean_ul_s", "p_ao_min_mmhg", "p_ao_max_mmhg",
-                "p_ao_mean_mmhg", "gradient_peak_mmhg", "gradient_mean_mmhg")
-#: What the minimax calibration moves: the peak, the end of relaxation and the time to the peak.
-MINIMAX_PARAMETERS = ("p_sys_mmhg", "t_relax_s", "t_peak_s")
-#: Each parameter's starting grid, as factors of the source curve's value.
-GRID_FACTORS = (0.6, 0.8, 1.0, 1.2)
-
-
-def calibrate_minimax(law: ValveLaw, source: reconstruction.ReconstructionParameters, run_metrics: dict,
-                      rcr=None, names=MINIMAX_PARAMETERS):
-    """The waveform parameters ``names`` that make the worst of the second cycle's MINIMAX_KEYS as
-    close to the paper's as it can be, judged by the surrogate corrected toward the FSI.
-
-    ``law`` is fitted to the run's second cycle, ``source`` is the curve that drove the run and
-    ``run_metrics`` its second-cycle metrics: the correction is the ratio run / surrogate of each
-    metric at ``source``, held fixed as the curve moves (the surrogate's own misses, a few per cent
-    for a law fitted to the same cycle). Returns the parameters, the corrected predictions and the
-    corrections. A coarse grid picks the starts of a Nelder-Mead search on the worst relative miss.
-    """
-    from scipy.optimize import minimize
-
-    start = surrogate_metrics(source, law, rcr)
-    correction = {k: run_metrics[k] / start[k] for k in MINIMAX_KEYS}
-
-    def with_x(x):
-        return dataclasses.replace(source, **{n: float(v) for n, v in zip(names, x)})
-
-    def predicted(prm):
-        m = surrogate_metrics(prm, law, rcr)
-        return {k: m[k] * correction[k] for k in MINIMAX_KEYS}
-
-    def worst(x):
-        prm = with_x(x)
-        if prm.t_peak_s < 0.02 or prm.t_relax_s < prm.t_peak_s + 0.02 or prm.p_sys_mmhg < prm.p_dia_mmhg + 0.5:
-            return np.inf
-        return max(abs(v / PAPER_VALUES[k] - 1.0) for k, v in predicted(prm).items())
-
-    x0 = np.array([getattr(source, n) for n in names])
-    grid = [x0 * np.array(f) for f in itertools.product(GRID_FACTORS, repeat=len(names))]
-    starts = sorted(grid, key=worst)[:3]
-    best = min((minimize(worst, x, method="Nelder-Mead", options=dict(xatol=1e-5, fatol=1e-6)) for x in starts),
-               key=lambda r: r.fun)
-    prm = with_x(best.x)
-    return prm, predicted(prm), correction
+                        x_scale=[0.1, 0.01], diff_step=1e-3, xtol=1e-10)
+    return with_x(sol.x), metrics(sol.x)
 
 
 def _read_series(path: Path) -> dict:
@@ -231,65 +177,45 @@ def _read_series(path: Path) -> dict:
         return {k: f[k][:] for k in ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_valve_ml_s")}
 
 
-def header_lines(law: ValveLaw, source: str, cycle: int, prm, moved, numbers: dict, correction=None) -> list[str]:
+def header_lines(law: ValveLaw, source: str, cycle: int, startup: str, prm, numbers: dict) -> list[str]:
     """The CSV header's account of a calibration: the fitted law, what moved, what the surrogate gives."""
-    moved_text = ", ".join(f"{name} = {getattr(prm, name):.9g}" for name in moved)
+    moved = ", ".join(f"{name} = {getattr(prm, name):.9g}" for name in PARAMETERS)
+    targets = ", ".join(f"{k} = {v:g}" for k, v in TARGETS.items())
     lines = [f"# CALIBRATED against the FSI (zfwarp/boundary/surrogate.py) from {source}:",
-             f"#   valve law fitted to its cycle {cycle}: Q = dP^2/(R_0 dP + c), R_0 = {law.r0_dyn_s_cm5:.4g} "
-             f"dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
+             f"#   valve law fitted to its cycle {cycle} ({startup} start-up): Q = dP^2/(R_0 dP + c), R_0 = "
+             f"{law.r0_dyn_s_cm5:.4g} dyn s/cm^5, c = {law.c_dyn2_s_cm7:.4g} dyn^2 s/cm^7; closing: R_close = "
              f"{law.closing_resistance_dyn_s_cm5:.4g} dyn s/cm^5 for {law.closing_volume_ml * 1e6:.3g} nl",
-             f"#   moved: {moved_text} (the rest as shipped);"]
-    if correction is None:
-        lines.append("#   surrogate's second cycle (paper in brackets):")
-        keys = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s",
-                "gradient_peak_mmhg")
-    else:
-        lines.append("#   the worst relative miss made smallest; predicted second cycle: the surrogate's x (the run's "
-                     "/ the surrogate's at the run's curve), paper in brackets:")
-        keys = MINIMAX_KEYS
-    for key in keys:
-        extra = "" if correction is None else f"  (x {correction[key]:.4f})"
-        lines.append(f"#     {key} = {numbers[key]:.4g}  [{PAPER_VALUES[key]:g}]{extra}")
+             f"#   moved: {moved} (the rest as shipped), for the surrogate's cycle {cycle} to meet the authors' "
+             f"inputs {targets};",
+             f"#   surrogate's cycle {cycle} (the paper's FSI in brackets):"]
+    for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "p_ao_min_mmhg", "q_max_ul_s", "q_mean_ul_s",
+                "gradient_peak_mmhg", "gradient_mean_mmhg"):
+        lines.append(f"#     {key} = {numbers[key]:.4g}  [{PAPER_VALUES[key]:g}]")
     return lines
 
 
 def main(argv=None) -> int:
-    parser = command_parser("zfwarp surrogate", __doc__, "zfwarp surrogate runs/coarse/timeseries.h5 --out curve.csv")
+    parser = command_parser("zfwarp surrogate", __doc__, "zfwarp surrogate runs/default/timeseries.h5 --out curve.csv")
     parser.add_argument("timeseries", type=Path, help="an FSI run's timeseries.h5 (the cycle of --cycle is fitted)")
     parser.add_argument("--cycle-s", type=float, default=reconstruction.SHIPPED.cycle_s)
-    parser.add_argument("--cycle", type=int, choices=(1, 2), default=1,
-                        help="the run's cycle whose forward flow the valve law is fitted to (default 1)")
-    parser.add_argument("--method", choices=("pressures", "minimax"), default="pressures",
-                        help="pressures: p_sys, t_relax for the paper's P_Ao max, SV and mean P_Ao off by equal and "
-                             "opposite fractions; minimax: p_sys, t_relax, t_peak for the smallest worst miss of the "
-                             "second cycle's flow and pressure metrics, corrected toward the run (needs --cycle 2 and "
-                             "--source-waveform)")
-    parser.add_argument("--source-waveform", type=Path, default=None,
-                        help="the curve that drove the run (its header's shape parameters), for --method minimax")
+    parser.add_argument("--cycle", type=int, choices=(1, 2), default=2,
+                        help="the run's cycle whose flow the valve law is fitted to and whose metrics meet the "
+                             "targets (default 2, the cycle the paper reports)")
+    parser.add_argument("--startup", choices=("held", "integrated"), default="held",
+                        help="the run's outlet start-up: held (the authors', [outlet] hold_windkessel_in_startup = "
+                             "true, the default) or integrated (false)")
     parser.add_argument("--out", type=Path, default=Path("configs/ventricular_pressure_calibrated.csv"))
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
-    if args.method == "minimax" and (args.cycle != 2 or args.source_waveform is None):
-        raise ConfigError("--method minimax corrects the surrogate toward the run's second cycle: it needs --cycle 2 "
-                          "and --source-waveform (the curve that drove the run)")
-    source = reconstruction.read_parameters(args.source_waveform) if args.method == "minimax" else None
     series = _read_series(args.timeseries)
     if args.out.exists() and not args.overwrite:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
-    cycle = args.cycle
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s,
-                        cycle=cycle)
-    if args.method == "minimax":
-        run_metrics = cycle_metrics(series, args.cycle_s, cycle=cycle, **_RE_INPUTS)  # the fitted cycle's
-        prm, numbers, correction = calibrate_minimax(law, source, run_metrics)
-        head = header_lines(law, str(args.timeseries), cycle, prm, MINIMAX_PARAMETERS, numbers, correction)
-        fitted = (*MINIMAX_KEYS, *(read_calibration_targets(args.source_waveform) or ()))
-    else:
-        prm, numbers = calibrate(law)
-        head = header_lines(law, str(args.timeseries), cycle, prm, ("p_sys_mmhg", "t_relax_s"), numbers)
-        fitted = CALIBRATE_KEYS
+                        cycle=args.cycle)
+    prm, numbers = calibrate(law, cycle=args.cycle, hold_during_startup=args.startup == "held")
+    head = header_lines(law, str(args.timeseries), args.cycle, args.startup, prm, numbers)
     # a curve stays calibrated to what its source curve was built from, and adds what this fit targets
-    targets = tuple(k for k in PAPER_VALUES if k in {*reconstruction.PAPER_TARGETS, *fitted})
+    targets = tuple(k for k in PAPER_VALUES if k in {*reconstruction.PAPER_TARGETS, *DECLARED})
     text = reconstruction.csv_text(prm, reconstruction.evaluate(prm), calibration_targets=targets)
     first, rest = text.split("\n", 1)
     args.out.write_text("\n".join([first, *head]) + "\n" + rest)  # it stays a reconstruction: say so first
