@@ -4,7 +4,7 @@
     python benchmarks/calibration_sensitivity.py                 # write the curves and scenes, run, tabulate
     python benchmarks/calibration_sensitivity.py --prepare-only  # only the curves and scenes
     python benchmarks/calibration_sensitivity.py --table-only    # only the table, from finished runs
-    python benchmarks/calibration_sensitivity.py --check-curve configs/ventricular_pressure_calibrated_2cycles.csv \\
+    python benchmarks/calibration_sensitivity.py --check-curve OTHER_CURVE.csv \\
         --cycles 2 --report-cycle 2                              # one scene run with another curve
 
 The base scene (default configs/zebrafish_small.toml) names its curve in ``[inlet] waveform_file``;
@@ -42,7 +42,7 @@ from zfwarp.boundary.waveform import read_calibration_targets
 from zfwarp.config.scene import scene_table
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = REPO / "benchmarks/results/calibration_sensitivity-cpu-2026-12-20"
+DEFAULT_OUT = REPO / "benchmarks/results/calibration_sensitivity_two_cycles-cpu-2026-12-20"
 SMALL_FILE_BYTES = 1_000_000
 SHORT = {"p_sys_mmhg": "p_sys", "t_relax_s": "t_relax", "t_peak_s": "t_peak"}
 
@@ -330,7 +330,9 @@ def main(argv=None) -> int:
             records.append(run_one(label, args.out / f"{label}.toml", args.out, args.runs, args.device,
                                    args.cycles, args.report_cycle))
         (args.out / "runs.json").write_text(json.dumps(records, indent=1) + "\n")
-    tabulate(args.out, variants, args.step, args.runs)
+    # the fixed instant of the mechanics table: 0.25 s into the reported cycle
+    cycle_s = scene_table(base_scene)["inlet"].get("cycle_s", reconstruction.SHIPPED.cycle_s)
+    tabulate(args.out, variants, args.step, args.runs, fixed_t_s=0.25 + cycle_s * ((args.report_cycle or 1) - 1))
     print((args.out / "sensitivity.md").read_text())
     return 0
 

@@ -216,7 +216,7 @@ def test_a_scene_finds_its_waveform_from_any_working_directory(tmp_path, monkeyp
 
     from zfwarp.boundary import reconstruction
 
-    calibrated = dataclasses.replace(reconstruction.SHIPPED, p_sys_mmhg=2.3862, t_relax_s=0.1445)
+    calibrated = dataclasses.replace(reconstruction.SHIPPED, p_sys_mmhg=2.33446, t_relax_s=0.195517)
     expected = reconstruction.smoothed_waveform(calibrated).stats_mmhg()["max"]
     assert waveform.stats_mmhg()["max"] == pytest.approx(expected, abs=1e-3)
 

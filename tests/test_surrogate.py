@@ -43,18 +43,29 @@ def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
         assert mine[key] == pytest.approx(fsi[key], rel=0.03), key
 
 
-def test_calibration_meets_its_two_conditions():
-    law = surrogate.ValveLaw(1.586e5, 0.0, 2.06e5, 40e-6)
-    prm, numbers = surrogate.calibrate(law)
-    again = cycle_metrics(surrogate.run_surrogate(prm, law), prm.cycle_s, cycle=2, **surrogate._RE_INPUTS)
-    assert again["p_ao_max_mmhg"] == pytest.approx(PAPER_VALUES["p_ao_max_mmhg"], abs=2e-3)
-    sv_error = again["stroke_volume_nl"] / PAPER_VALUES["stroke_volume_nl"] - 1.0
-    mean_error = again["p_ao_mean_mmhg"] / PAPER_VALUES["p_ao_mean_mmhg"] - 1.0
-    assert sv_error == pytest.approx(-mean_error, abs=2e-3)
+@pytest.mark.parametrize("cycle, held", [(2, False), (2, True), (1, False)])
+def test_calibration_meets_the_authors_inputs(cycle, held):
+    """The calibrated curve, run through the surrogate again, has the targets (266 nl, P_Ao max 2.08
+    mmHg) in the calibrated cycle; only p_sys and t_relax moved."""
+    law = surrogate.ValveLaw(1.46e5, 2.06e7, 3.17e5, 15e-6)
+    prm, numbers = surrogate.calibrate(law, cycle=cycle, hold_during_startup=held)
+    again = cycle_metrics(surrogate.run_surrogate(prm, law, cycles=cycle, hold_during_startup=held), prm.cycle_s,
+                          cycle=cycle, **surrogate._RE_INPUTS)
+    assert again["stroke_volume_nl"] == pytest.approx(266.0, rel=1e-4)
+    assert again["p_ao_max_mmhg"] == pytest.approx(2.08, rel=1e-4)
+    assert numbers["stroke_volume_nl"] == pytest.approx(again["stroke_volume_nl"], rel=1e-12)
     assert prm == dataclasses.replace(reconstruction.SHIPPED, p_sys_mmhg=prm.p_sys_mmhg, t_relax_s=prm.t_relax_s)
-    # the periodic bound of the module's docstring: SV = 266 nl forces mean P_Ao near 1.4 mmHg, so
-    # calibrated SV stays short of 266 nl while mean P_Ao stays above 1.10
-    assert sv_error < 0.0 < mean_error
+    assert prm.p_sys_mmhg != reconstruction.SHIPPED.p_sys_mmhg
+
+
+def test_calibration_says_when_the_targets_are_out_of_reach():
+    """With the held start-up the first cycle's P_Ao max is the start-up's: no curve reaches 2.08 mmHg
+    with 266 nl, and the calibration says so instead of returning the closest curve."""
+    from zfwarp.config.errors import ConfigError
+
+    law = surrogate.ValveLaw(1.46e5, 2.06e7, 3.17e5, 15e-6)
+    with pytest.raises(ConfigError, match="cannot meet the targets"):
+        surrogate.calibrate(law, cycle=1, hold_during_startup=True)
 
 
 def test_command_refuses_to_overwrite_and_bad_input(tmp_path):
@@ -98,63 +109,36 @@ def test_curve_parameters_read_back_from_its_header(tmp_path):
         assert getattr(back, field.name) == pytest.approx(getattr(prm, field.name), rel=1e-9), field.name
 
 
-def test_minimax_calibration_is_a_local_minimum_of_the_worst_miss():
-    """The returned curve's worst relative miss of the paper (corrected predictions) is no larger than
-    the source curve's and than any curve 1% away in each moved parameter; its predictions are the
-    surrogate's at that curve times the corrections, which are run / surrogate at the source."""
-    law = surrogate.ValveLaw(1.66e5, 0.0, 2.14e5, 28e-6)
-    source = dataclasses.replace(reconstruction.SHIPPED, p_sys_mmhg=2.3862, t_relax_s=0.1445)
-    at_source = surrogate.surrogate_metrics(source, law)
-    factors = dict(zip(surrogate.MINIMAX_KEYS, (1.03, 1.04, 1.02, 0.97, 1.0, 1.0, 1.02, 1.01)))
-    run_metrics = {k: at_source[k] * factors[k] for k in surrogate.MINIMAX_KEYS}
-    names = ("p_sys_mmhg", "t_peak_s")
-    prm, predicted, correction = surrogate.calibrate_minimax(law, source, run_metrics, names=names)
-    assert correction == pytest.approx(factors, rel=1e-12)
-    raw = surrogate.surrogate_metrics(prm, law)
-    for k in surrogate.MINIMAX_KEYS:
-        assert predicted[k] == pytest.approx(raw[k] * factors[k], rel=1e-12)
-
-    def worst(p):
-        m = surrogate.surrogate_metrics(p, law)
-        return max(abs(m[k] * factors[k] / PAPER_VALUES[k] - 1.0) for k in surrogate.MINIMAX_KEYS)
-
-    best = worst(prm)
-    assert best == pytest.approx(max(abs(predicted[k] / PAPER_VALUES[k] - 1.0) for k in predicted), rel=1e-12)
-    assert best < worst(source) - 0.02
-    for name in names:
-        for step in (0.99, 1.01):
-            assert worst(dataclasses.replace(prm, **{name: getattr(prm, name) * step})) >= best - 1e-4, (name, step)
+TWO_CYCLE_RUN = "benchmarks/results/default_scene_calibrated_two_cycles-cpu-2026-12-13/timeseries.h5"
 
 
-def test_shipped_two_cycle_curve_is_its_header_parameters():
-    """configs/ventricular_pressure_calibrated_2cycles.csv, the paper scenes' curve: its rows are the
-    reconstruction's formula at the three moved values of its header, and the paper scenes use it."""
-    import re
+def test_shipped_curve_is_what_the_command_writes_and_every_valve_scene_uses_it(tmp_path):
+    """configs/ventricular_pressure_calibrated.csv is the command's output from the run its header
+    names, to the byte; it declares the stroke volume, P_Ao max and mean and the peak gradient (the
+    reconstruction's) calibrated; and every shipped valve scene is driven by it: one calibration."""
     import tomllib
 
-    path = ROOT / "configs/ventricular_pressure_calibrated_2cycles.csv"
-    text = path.read_text()
-    moved = dict(re.findall(r"(\w+) = ([\d.]+)", re.search(r"moved: (.*) \(the rest", text).group(1)))
-    assert set(moved) == set(surrogate.MINIMAX_PARAMETERS)
-    prm = dataclasses.replace(reconstruction.SHIPPED, **{k: float(v) for k, v in moved.items()})
-    assert reconstruction.read_parameters(path) == prm
+    from zfwarp.boundary.waveform import read_calibration_targets
 
-    def rows(csv):
-        return np.array([[float(v) for v in line.split(",")] for line in csv.splitlines()
-                         if line and not line.startswith(("#", "t_s"))])
+    shipped = ROOT / "configs/ventricular_pressure_calibrated.csv"
+    assert f"from {TWO_CYCLE_RUN}:" in shipped.read_text()
+    out = tmp_path / "curve.csv"
+    done = subprocess.run([sys.executable, "-m", "zfwarp.boundary.surrogate", TWO_CYCLE_RUN, "--cycle", "2",
+                           "--startup", "integrated", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert out.read_text() == shipped.read_text()
+    assert set(read_calibration_targets(shipped)) == {"stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg",
+                                                      "gradient_peak_mmhg"}
+    scenes = [p for p in (ROOT / "configs").glob("zebrafish*.toml")]
+    assert len(scenes) == 5
+    for scene in scenes:
+        inlet = tomllib.loads(scene.read_text())["inlet"]
+        assert inlet["waveform_file"] == "ventricular_pressure_calibrated.csv", scene.name
 
-    np.testing.assert_allclose(rows(text), rows(reconstruction.csv_text(prm, {})), rtol=0, atol=2e-6)
-    for scene in ("zebrafish", "zebrafish_coarse", "zebrafish_coarse_mask", "zebrafish_mask"):
-        inlet = tomllib.loads((ROOT / "configs" / f"{scene}.toml").read_text())["inlet"]
-        assert inlet["waveform_file"] == "ventricular_pressure_calibrated_2cycles.csv", scene
 
-
-def test_minimax_needs_the_second_cycle_and_the_source_curve(tmp_path):
-    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN / "timeseries.h5"), "--method", "minimax",
-           "--cycle", "2", "--out", str(tmp_path / "new.csv")]
+def test_command_refuses_a_cycle_the_run_does_not_have(tmp_path):
+    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN / "timeseries.h5"), "--cycle", "2",
+           "--out", str(tmp_path / "new.csv")]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    assert done.returncode == 2 and "--source-waveform" in done.stderr and len(done.stderr.splitlines()) == 1
+    assert done.returncode == 2 and "cycle 2" in done.stderr and len(done.stderr.splitlines()) == 1
     assert not (tmp_path / "new.csv").exists()
-    missing = subprocess.run(cmd + ["--source-waveform", str(tmp_path / "none.csv")], capture_output=True, text=True,
-                             cwd=ROOT)
-    assert missing.returncode == 2 and "no such curve" in missing.stderr and len(missing.stderr.splitlines()) == 1

@@ -144,7 +144,9 @@ DECLARED = ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg")
 def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None = None, rcr=None, cycle: int = 2,
               hold_during_startup: bool = True):
     """p_sys and t_relax such that the surrogate's cycle ``cycle`` meets ``TARGETS``; returns the
-    parameters (the rest as ``prm``, default the shipped reconstruction) and that cycle's metrics."""
+    parameters (the rest as ``prm``, default the shipped reconstruction) and that cycle's metrics.
+    A ConfigError where no curve of the family meets them (the first cycle with the held start-up,
+    whose P_Ao max the start-up sets)."""
     from scipy.optimize import least_squares
 
     prm = prm or reconstruction.SHIPPED
@@ -162,6 +164,10 @@ def calibrate(law: ValveLaw, prm: reconstruction.ReconstructionParameters | None
     lower = [prm.p_dia_mmhg + 0.5, prm.t_peak_s + 0.01]
     sol = least_squares(residual, [prm.p_sys_mmhg, prm.t_relax_s], bounds=(lower, [10.0, prm.cycle_s - 0.05]),
                         x_scale=[0.1, 0.01], diff_step=1e-3, xtol=1e-10)
+    if np.max(np.abs(sol.fun)) > 1e-4:
+        misses = ", ".join(f"{k} {100 * r:+.2f}%" for k, r in zip(TARGETS, sol.fun))
+        raise ConfigError(f"the surrogate's cycle {cycle} cannot meet the targets: the closest curve (p_sys_mmhg = "
+                          f"{sol.x[0]:.4g}, t_relax_s = {sol.x[1]:.4g}) misses them by {misses}")
     return with_x(sol.x), metrics(sol.x)
 
 
@@ -210,6 +216,10 @@ def main(argv=None) -> int:
     series = _read_series(args.timeseries)
     if args.out.exists() and not args.overwrite:
         raise ConfigError(f"{args.out} exists: pass --overwrite to replace it")
+    end_s = float(series["t_s"][-1])
+    if end_s < args.cycle * args.cycle_s * (1.0 - 1e-6):
+        raise ConfigError(f"{args.timeseries}: the run ends at t = {end_s:g} s, before the end of cycle {args.cycle} "
+                          f"({args.cycle * args.cycle_s:g} s): expected a run of {args.cycle} cycles, or --cycle 1")
     law = fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], args.cycle_s,
                         cycle=args.cycle)
     prm, numbers = calibrate(law, cycle=args.cycle, hold_during_startup=args.startup == "held")
