@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from zfwarp.analysis.cycle import cycle_metrics
-from zfwarp.analysis.paper import PAPER_VALUES
 from zfwarp.boundary import reconstruction, surrogate
 
 ROOT = Path(__file__).resolve().parents[1]
