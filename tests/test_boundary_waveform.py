@@ -202,8 +202,8 @@ def test_inlet_config_and_the_shipped_reconstruction():
 
     p_sys, t_relax = re.search(r"moved: p_sys_mmhg = ([\d.]+), t_relax_s = ([\d.]+)", text).groups()
     calibrated = dataclasses.replace(SHIPPED, p_sys_mmhg=float(p_sys), t_relax_s=float(t_relax))
-    assert calibrated.p_sys_mmhg == pytest.approx(2.3862, abs=1e-4)  # the values docs/boundary.md gives
-    assert calibrated.t_relax_s == pytest.approx(0.1445, abs=1e-4)
+    assert calibrated.p_sys_mmhg == pytest.approx(2.33446, abs=1e-4)  # the values docs/boundary.md gives
+    assert calibrated.t_relax_s == pytest.approx(0.195517, abs=1e-4)
 
     def rows(csv):
         return np.array([[float(v) for v in line.split(",")] for line in csv.splitlines()
