@@ -16,6 +16,8 @@ wp.config.enable_backward = False
 wp.config.log_level = wp.LOG_WARNING
 
 REAL_TYPES = (wp.float32, wp.float64)
+#: the argument names that hold 3-vectors (points, forces, velocities at points) in point kernels
+POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position")
 
 
 def _concrete(annotation, scalar):
@@ -41,5 +43,3 @@ def declare_point_overloads(*kernels) -> None:
             wp.overload(kernel, [_concrete(arg.type, vec if arg.label in POINT_ARRAYS else scalar)
                                  for arg in kernel.adj.args])
 
-
-POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position")

@@ -42,10 +42,9 @@ class IBCoupling:
             raise ConfigError(f"spreading {spreading!r}: expected one of {', '.join(self.SPREADING)}")
         self.grid = grid
         self.kernel_name = kernel
-        self.kernel = delta.KERNEL_NAMES[kernel]
         self.spreading = spreading
         self.device = device
-        self.point_grid = point_grid(grid, self.kernel)
+        self.point_grid = point_grid(grid, delta.KERNEL_NAMES[kernel])
         self.launches = RecordedLaunches(device)
         kinds = {"chunked": ChunkedSpreading, "gather": GatherSpreading}
         self.sorted_spreading = (kinds[spreading](grid, self.point_grid, device, self.launches)
