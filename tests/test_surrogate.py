@@ -13,7 +13,24 @@ from zfwarp.analysis.cycle import cycle_metrics
 from zfwarp.boundary import reconstruction, surrogate
 
 ROOT = Path(__file__).resolve().parents[1]
-CPU_RUN = ROOT / "benchmarks/results/default_scene_uncalibrated_waveform-cpu-2026-12-13"
+# The default scene's one-cycle CPU run with the uncalibrated waveform: the four columns the surrogate
+# reads and the run's summary.json (tests/data/README.md says how it was cut from the run)
+CPU_RUN = ROOT / "tests/data/default_scene_uncalibrated_waveform-cpu-2026-12-13.h5"
+
+
+def run_summary(path: Path) -> dict:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return json.loads(f.attrs["summary_json"])
+
+
+def run_source(path: Path) -> str:
+    """The committed run a tests/data slice was cut from, as the repository named it."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return str(f.attrs["source"])
 
 
 def test_fit_recovers_a_known_valve_law():
@@ -33,10 +50,11 @@ def test_fit_recovers_a_known_valve_law():
 def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
     """Against an independent reference: the default scene's FSI run (one cycle, CPU). Fitted to its
     valve flow, the surrogate gives its stroke volume, P_Ao and gradient within 3%. That run integrated
-    the Windkessel during the start-up (before 2026-12-13), so the surrogate replays it that way."""
-    series = surrogate._read_series(CPU_RUN / "timeseries.h5")
+    the Windkessel during the start-up (zfwarp's start-up then), so the surrogate replays it that way."""
+    series = surrogate._read_series(CPU_RUN)
+    assert len(series["t_s"]) == 2000 and series["t_s"][-1] == pytest.approx(0.32)  # the whole cycle, every sample
     law = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], 0.32)
-    fsi = json.loads((CPU_RUN / "summary.json").read_text())
+    fsi = run_summary(CPU_RUN)
     mine = surrogate.surrogate_metrics(reconstruction.SHIPPED, law, cycle=1, hold_during_startup=False)
     for key in ("stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg", "q_max_ul_s", "gradient_peak_mmhg"):
         assert mine[key] == pytest.approx(fsi[key], rel=0.03), key
@@ -70,7 +88,7 @@ def test_calibration_says_when_the_targets_are_out_of_reach():
 def test_command_refuses_to_overwrite_and_bad_input(tmp_path):
     out = tmp_path / "curve.csv"
     out.write_text("keep me\n")
-    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN / "timeseries.h5"), "--out", str(out)]
+    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN), "--out", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2 and "--overwrite" in done.stderr and "Traceback" not in done.stderr
     assert out.read_text() == "keep me\n"
@@ -108,26 +126,32 @@ def test_curve_parameters_read_back_from_its_header(tmp_path):
         assert getattr(back, field.name) == pytest.approx(getattr(prm, field.name), rel=1e-9), field.name
 
 
-TWO_CYCLE_RUN = "benchmarks/results/default_scene_calibrated_two_cycles-cpu-2026-12-13/timeseries.h5"
+# The second cycle (every sample from t = 0.32 s on) of the default scene's two-cycle CPU run that the
+# shipped curve was fitted to: the four columns the surrogate reads (tests/data/README.md)
+TWO_CYCLE_RUN = "tests/data/default_scene_calibrated_two_cycles-cpu-2026-12-13_cycle2.h5"
 
 
 def test_shipped_curve_is_what_the_command_writes_and_every_valve_scene_uses_it(tmp_path):
     """configs/ventricular_pressure_calibrated.csv is the command's output from the run its header
-    names, to the byte; it declares the stroke volume, P_Ao max and mean and the peak gradient (the
-    reconstruction's) calibrated; and every shipped valve scene is driven by it: one calibration."""
+    names, to the byte but for the source's path (the run's cycle 2 as cut into tests/data); it
+    declares the stroke volume, P_Ao max and mean and the peak gradient (the reconstruction's)
+    calibrated; and every shipped valve scene is driven by it: one calibration."""
     import tomllib
 
     from zfwarp.boundary.waveform import read_calibration_targets
 
-    shipped = ROOT / "configs/ventricular_pressure_calibrated.csv"
-    assert f"from {TWO_CYCLE_RUN}:" in shipped.read_text()
+    curve = ROOT / "configs/ventricular_pressure_calibrated.csv"
+    shipped = curve.read_text()
+    named = next(line for line in shipped.splitlines() if line.startswith("# CALIBRATED against the FSI"))
+    named = named.rsplit(" from ", 1)[1].removesuffix(":")
+    assert Path(named).parts[-2:] == Path(run_source(ROOT / TWO_CYCLE_RUN)).parts  # the run the slice was cut from
     out = tmp_path / "curve.csv"
     done = subprocess.run([sys.executable, "-m", "zfwarp.boundary.surrogate", TWO_CYCLE_RUN, "--cycle", "2",
                            "--startup", "integrated", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
-    assert out.read_text() == shipped.read_text()
-    assert set(read_calibration_targets(shipped)) == {"stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg",
-                                                      "gradient_peak_mmhg"}
+    assert out.read_text() == shipped.replace(f"from {named}:", f"from {TWO_CYCLE_RUN}:")
+    assert set(read_calibration_targets(curve)) == {"stroke_volume_nl", "p_ao_max_mmhg", "p_ao_mean_mmhg",
+                                                    "gradient_peak_mmhg"}
     scenes = [p for p in (ROOT / "configs").glob("zebrafish*.toml")]
     assert len(scenes) == 5
     for scene in scenes:
@@ -136,7 +160,7 @@ def test_shipped_curve_is_what_the_command_writes_and_every_valve_scene_uses_it(
 
 
 def test_command_refuses_a_cycle_the_run_does_not_have(tmp_path):
-    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN / "timeseries.h5"), "--cycle", "2",
+    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN), "--cycle", "2",
            "--out", str(tmp_path / "new.csv")]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2 and "cycle 2" in done.stderr and len(done.stderr.splitlines()) == 1
