@@ -66,7 +66,7 @@ class OutletConfig:
     t_on_fraction: float = option(0.25, doc="t_on, end of the start-up ramp, as a fraction of the cycle", ge=0.0)
     equal_fraction: float = option(0.1, doc="P_out = P_V until equal_fraction t_on", ge=0.0, lt=1.0)
     hold_windkessel_in_startup: bool = option(True, doc="hold P_wk at p_wk_initial until t_on, as the authors do "
-                                              "(false: integrate it from t = 0, zfwarp's start-up before 2026-12-13)")
+                                              "(false: integrate it from t = 0, zfwarp's earlier start-up)")
     update_every_steps: int = option(1, doc="advance the RCR once every this many steps, with the mean outlet "
                                      "flux over them (the outlet pressure then lags by up to that many steps, "
                                      "and the recorded fluxes are the last block's means)", ge=1)

@@ -102,8 +102,8 @@ def fit_valve_law(t_s, p_v_mmhg, p_ao_mmhg, q_valve_ml_s, cycle_s: float, cycle:
 def run_surrogate(prm: reconstruction.ReconstructionParameters, law: ValveLaw, rcr: RCRParameters | None = None,
                   cycles: int = 2, dt_s: float = 5e-5, hold_during_startup: bool = True) -> dict:
     """The 0D run: the smoothed curve drives the valve law into the RCR outlet, with the authors'
-    start-up (or, ``hold_during_startup=False``, the one of runs made before 2026-12-13), explicit in
-    the outlet pressure as in the FSI step (``docs/valve_run.md``)."""
+    start-up (or, ``hold_during_startup=False``, zfwarp's earlier one, integrated from t = 0),
+    explicit in the outlet pressure as in the FSI step (``docs/valve_run.md``)."""
     rcr = rcr or derive_rcr_parameters(**PAPER_INPUTS)
     n = int(round(cycles * prm.cycle_s / dt_s))
     t = np.arange(1, n + 1) * dt_s
