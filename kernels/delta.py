@@ -161,8 +161,9 @@ def in_precision(w: weights5, real: Any):
 
 @wp.func
 def point_stencil_in(x: Any, a: int, grid: PointGrid, real: Any):
-    """``point_stencil`` with the weights rounded to the field's precision (ptxas, sm_90, float32:
-    the atomic spread 88 -> 78 registers a thread, the interpolation 80 -> 79)."""
+    """``point_stencil`` with the weights rounded to the field's precision (``real``: a value of that
+    type): the stencil's first face and its x, y, z weights, whose products the caller then takes in
+    that precision (fewer registers a thread on the GPU than float64 weights: docs/performance.md)."""
     start, wx, wy, wz = point_stencil(x, a, grid)
     return start, in_precision(wx, real), in_precision(wy, real), in_precision(wz, real)
 

@@ -14,7 +14,7 @@ def z_plane_fluxes(w: wp.array3d(dtype=Any), planes: wp.vec3i, masks: wp.array3d
     """out[n] += the volume flux through the z-faces of plane planes[n] where masks[n] is set, for
     n = 0, 1, 2 (float64); dim (3, threads), ``threads`` a multiple of the block size: each thread
     sums its share of a plane's faces, each block adds its threads' sums, one atomic add a block
-    (one thread a face and one add each took 10 us a plane on the GPU, one block a plane 13 us)."""
+    (instead of one a face; the measurements: docs/performance.md)."""
     n, lane = wp.tid()
     k = along(n, planes[0], planes[1], planes[2])
     ny = masks.shape[2]

@@ -2,9 +2,9 @@
 
 Two kernels: the interior faces, whose stencil reads no ghost value (all but a layer at the box's
 walls and the faces near the solid), one thread a face of the whole array; and the other faces, one
-thread an entry of their list (``ghost_faces`` in zfwarp/fluid/solver.py). One kernel with both
-paths needed 145 registers a thread (float32, sm_90; the ghost path's), which let the GPU keep one
-block of 256 threads an SM resident. Grid geometry and boundaries: ``mac.py``.
+thread an entry of their list (``ghost_faces`` in zfwarp/fluid/solver.py). Two kernels, because
+one with both paths takes the ghost path's registers for every face, which limits how many threads
+the GPU keeps resident (docs/performance.md). Grid geometry and boundaries: ``mac.py``.
 """
 
 from typing import Any

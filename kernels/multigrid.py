@@ -212,8 +212,8 @@ def mg_restrict(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), n: wp.vec3i,
 @wp.kernel
 def mg_dense(inverse: wp.array2d(dtype=Any), rhs: wp.array(dtype=Any), out: wp.array(dtype=Any)):
     """out = inverse rhs on the coarsest level; one block per row (launched tiled), each thread a
-    strided part of the row, summed in the block (one thread a row kept 14 us of dependent loads a
-    V-cycle on the H100). On the CPU a block is one thread, which takes the whole row, unless Warp's
+    strided part of the row, summed in the block (one thread a row is a chain of dependent loads:
+    docs/performance.md). On the CPU a block is one thread, which takes the whole row, unless Warp's
     cooperative CPU blocks are on (the test that checks the block sum turns them on)."""
     row, lane = wp.tid()
     total = type(rhs[0])(0.0)

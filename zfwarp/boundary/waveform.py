@@ -300,7 +300,8 @@ class FourierWaveform:
         """P_V at time(s) t (s), dyn/cm^2, from the table (a float for a float, else an array).
 
         The table error is at most h^2/8 max|p''| with h = period / table_points (see
-        :meth:`table_error_bound_dyn_cm2`); about 1 us per scalar call.
+        :meth:`table_error_bound_dyn_cm2`); a scalar call is far cheaper than the exact sum's
+        (docs/performance.md).
         """
         if np.ndim(t_s) == 0:
             x = (float(t_s) + self.phase_offset_s) * self._per_period
@@ -319,7 +320,8 @@ class FourierWaveform:
     __call__ = pressure_dyn_cm2
 
     def pressure_exact_dyn_cm2(self, t_s):
-        """The sum term by term with cos/sin (no table), dyn/cm^2; about 20 us per call for N = 600."""
+        """The sum term by term with cos/sin (no table), dyn/cm^2; its cost grows with N
+        (docs/performance.md)."""
         theta = self._omega * (np.asarray(t_s, dtype=float)[..., None] + self.phase_offset_s) * self._n
         mmhg = self.a0_mmhg + np.sum(self.a_mmhg * np.cos(theta) + self.b_mmhg * np.sin(theta), axis=-1)
         value = mmhg * DYN_CM2_PER_MMHG

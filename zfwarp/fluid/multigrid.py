@@ -40,8 +40,8 @@ from zfwarp.kernels import multigrid as mg
 # (4 x 4 x 8), 1024 stops at 7 x 7 x 16 (one restriction and one prolongation fewer a V-cycle) and
 # its exact solve takes 16 -> 14 (fine) and 14 -> 12 (coarse) iterations of a cold solve (random
 # right-hand side, float32, rtol 1e-5). On the CPU, whose launches are one thread, the product's
-# n^2 is what counts: 512 (at 1024 the bench's 32 x 32 x 64 grid spent 2.0 ms a V-cycle in its
-# 1024 x 1024 product, against 0.07 ms for the two launches and the product it replaced).
+# n^2 is what counts: 512 (at 1024 the product costs far more than the two launches it saves:
+# docs/performance.md).
 COARSEST_CELLS_CUDA = 1024
 COARSEST_CELLS_CPU = 512
 # Threads that share a row of the coarsest solve's product (on CUDA: one row of at most 1024 entries).

@@ -2,9 +2,9 @@
 
 The operator A (h^2-scaled negative Laplacian with the lumen faces as Dirichlet boundaries, walls
 as Neumann) and the fused CG iteration are Warp kernels (``zfwarp.kernels.cg``; the right-hand side
-in ``zfwarp.kernels.projection``). Warp's own ``warp.optim.linear.cg`` was measured first: on the CPU each of
-its dot products costs about 1 ms whatever the size (a tiled reduction), 2 ms an iteration even on
-a 256-cell grid, where these fused kernels take a few microseconds; see docs/fluid.md.
+in ``zfwarp.kernels.projection``). Warp's own ``warp.optim.linear.cg`` was measured first: on the CPU
+its dot products (tiled reductions) cost the same whatever the size, far more an iteration than
+these fused kernels on a small grid (docs/fluid.md).
 
 Convergence: ||r||_2 <= rtol ||b||_2, checked every ``check_every`` iterations (the iteration
 count is therefore a multiple of it) by a one-thread kernel (``cg_check``) that sets the loop's
@@ -37,15 +37,15 @@ from zfwarp.kernels.mac import FLUID
 
 # The smallest relative residual float32 CG reaches reliably on these systems.
 FLOAT32_RTOL_FLOOR = 1e-6
-# Cells each CUDA thread of the CG kernels handles. Measured on an H100, 104 x 104 x 256 float32
-# (benchmarks/results/cg_cells_per_thread_ib_kernels-h100-2026-12-13): 1: 0.142 ms an iteration, 2: 0.112, 4: 0.102, 8: 0.098.
+# Cells each CUDA thread of the CG kernels handles: the fastest of 1, 2, 4 and 8 on the fine grid
+# (docs/performance.md, the fused CG kernels).
 DEFAULT_CELLS_PER_THREAD_CUDA = 8
 # On the CPU (2 cores, 32 x 32 x 64 float32, docs/performance.md) every count above 1 was
 # faster than 1 in three runs (fewer block reductions); 4 sits in the middle of them.
 DEFAULT_CELLS_PER_THREAD_CPU = 4
 # Iterations between convergence checks on CUDA. Jacobi needs hundreds, so 10 costs little. A
-# multigrid solve takes 5-20 iterations of ~0.2 ms (predicted, fine grid) and a check ~0.02 ms (a
-# graph launch and a read-back): every 2 runs half an iteration too many on average, every 4 one
+# multigrid solve takes 5-20 iterations, each about ten times a check's cost (a graph launch and a
+# read-back; docs/performance.md): every 2 runs half an iteration too many on average, every 4 one
 # and a half, which outweighs the checks saved.
 DEFAULT_CHECK_EVERY_CUDA = {"jacobi": 10, "multigrid": 2}
 PRECONDITIONERS = ("jacobi", "multigrid")

@@ -179,7 +179,7 @@ class FluidSolver:
         only when dt or the advection weights change.
 
         Replaying a recorded launch skips Warp's per-launch overload resolution and argument
-        packing (measured on the CPU: about 30 us a launch generic, 6 us replayed).
+        packing, most of a launch's cost on the CPU (docs/performance.md, recorded launches).
         """
         state, box = self.state, self.box
         q = state.velocity

@@ -41,7 +41,7 @@ from zfwarp.valve.build import build_valve
 from zfwarp.valve.tube import tube_radius
 
 FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
-FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane: 40 us for the fine scene's three, H100)
+FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane is slower: docs/performance.md)
 
 
 class ConstantInlet:
