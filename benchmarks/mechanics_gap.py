@@ -7,6 +7,8 @@ Reads the coarse solid-cell scene's first-curve run (the only coarse run with le
 structure.h5), the time series and summaries of the other committed runs, and builds the N = 384
 valve (about 2 minutes on 2 loaded cores; --no-384 skips it). Writes DIR/mechanics_gap.json and
 DIR/mechanics_gap.txt (the printed tables). CGS throughout; pressures in mmHg where named so.
+The runs' time series, structure and model are not in the tree any more: restore them from the
+commit benchmarks/results/README.md names before running this.
 """
 
 from __future__ import annotations
