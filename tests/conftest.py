@@ -3,9 +3,8 @@ import sys
 
 import pytest
 import warp as wp
-import zfwarp.kernels  # noqa: F401  (Warp options before any use)
+import zfwarp.config.device  # noqa: F401  (Warp's options, then Warp started without the no-CUDA-driver line)
 
-wp.init()
 DEVICES = ["cpu"] + (["cuda"] if wp.is_cuda_available() else [])
 
 

@@ -33,7 +33,7 @@ def test_the_installed_command_names_its_version(installed, tmp_path):
     from zfwarp import __version__
 
     done = _zfwarp(installed, tmp_path, "--version")
-    assert done.returncode == 0 and done.stdout.strip() == f"zfwarp {__version__}"
+    assert done.returncode == 0 and done.stdout.startswith(f"zfwarp {__version__}, Warp ")
     assert _zfwarp(installed, tmp_path, "no-such-command").returncode == 2
 
 

@@ -12,17 +12,21 @@ intervals), fields.h5 (fluid and points, seldom), checkpoint_<step>.h5 (the whol
 vtk/ (ParaView series) and PNG pictures. A run that goes unstable stops with exit code 3 and
 DIR/last_good_state.h5; SIGINT or SIGTERM writes a checkpoint and stops with 130 or 143, the wall-time
 limit with 75; --resume continues a stopped or killed run from its newest valid checkpoint
-(docs/checkpoints.md). The command is wiring over the public API (``zfwarp.timestepping``).
+(docs/checkpoints.md). DIR/run.log keeps the command line, the versions, the device, the progress
+lines, what the run printed and the error it stopped with (a resumed run appends to it). The command
+is wiring over the public API (``zfwarp.timestepping``).
 """
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
-from zfwarp.cli import command_parser, run
-from zfwarp.config.device import resolve_device
+from zfwarp.cli import LOG, command_parser, echo, run, run_log
+from zfwarp.config.device import device_description, resolve_device
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.scene import load_scene
+from zfwarp.info import version_line
 from zfwarp.output import prepare_output_dir, write_json
 from zfwarp.output.checkpoint import load_latest_checkpoint
 from zfwarp.output.export import run_pictures
@@ -99,13 +103,21 @@ def main(argv=None) -> int:
     scene.require("grid", "fluid", "time", command="zfwarp.simulate")
     resumed = load_latest_checkpoint(args.out, scene.hash, require=True) if args.resume else None
     model, out, steps, source = _model(args, scene, resolve_device(args.device), resumed)
+    with run_log(out / "run.log", "zfwarp simulate", argv, append=resumed is not None):
+        return _run(args, model, out, steps, source, resumed)
+
+
+def _run(args, model, out, steps, source, resumed) -> int:
+    LOG.debug("%s; device %s (%s); output %s", version_line(), model.device, device_description(model.device), out)
     writers, checkpointer = scene_writers(model, out, steps, series_attrs(model), resumed)
-    progress = None if args.no_progress else Progress(steps, model.step_count)
+    # -q: the lines instead of the bar, which the console then leaves out and the run log keeps
+    progress = None if args.no_progress else Progress(steps, model.step_count,
+                                                      terminal=False if args.log_level > logging.INFO else None)
     sim = Simulation(model, stop_step=steps, writers=writers, checkpointer=checkpointer, out=out, progress=progress,
                      wall_time_limit_s=args.wall_time_limit)
-    print(header(model, steps, source), flush=True)
+    echo(header(model, steps, source))
     if resumed is not None:
-        print(f"resumed from {resumed.path} (step {resumed.step}, t = {model.time_s:.6g} s)", flush=True)
+        echo(f"resumed from {resumed.path} (step {resumed.step}, t = {model.time_s:.6g} s)")
     sim.run()
     summary = run_summary(sim, checkpointer.wall_time_s(), checkpointer.resumed_from)
     comparison = ""
@@ -114,9 +126,9 @@ def main(argv=None) -> int:
         summary.update(metrics)
     write_json(out / "summary.json", summary)
     lines = closing_lines(summary) + ([comparison] if comparison else []) + [cost_line(summary)]
-    if scene.output.pictures and not args.no_pictures and model.integrator is not None:
+    if model.scene.output.pictures and not args.no_pictures and model.integrator is not None:
         lines += run_pictures(out)
-    print("\n".join(lines + [f"wrote {out}/"]))
+    echo("\n".join(lines + [f"wrote {out}/"]))
     return 0
 
 

@@ -1,12 +1,50 @@
-"""Devices and precisions: the one place that turns user words into Warp objects."""
+"""Devices and precisions: the one place that turns user words into Warp objects.
+
+Importing it initialises Warp (every module that uses Warp's runtime imports it), without the line
+Warp's native library writes to stderr where no CUDA driver is installed: there the CPU is the
+device and the line is noise; ``--device cuda`` still fails with its own one-line error.
+"""
 
 from __future__ import annotations
+
+import os
+import sys
+import tempfile
 
 import numpy as np
 import warp as wp
 
-from zfwarp import kernels  # noqa: F401  (sets Warp options before any use)
+from zfwarp.kernels import _overloads  # noqa: F401  (sets Warp options before Warp starts)
 from zfwarp.config.errors import ConfigError
+
+#: how the line starts that Warp's native library prints (to file descriptor 2) where libcuda cannot be loaded
+NO_DRIVER_LINE = b"Warp CUDA warning: Could not find or load the NVIDIA CUDA driver"
+
+
+def init_warp() -> None:
+    """``wp.init()`` with its native writes to stderr caught, and written back except the no-driver
+    line (Warp has no setting for it: a C fprintf at library load, before any option is read)."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to guard (a detached process)
+        wp.init()
+        return
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            kept = [line for line in caught.read().splitlines(keepends=True) if not line.startswith(NO_DRIVER_LINE)]
+            if kept:
+                os.write(2, b"".join(kept))
+
+
+init_warp()
 
 _REAL = {"float32": (wp.float32, np.float32), "float64": (wp.float64, np.float64)}
 
@@ -22,7 +60,6 @@ def real_types(precision: str):
 def resolve_device(name: str) -> str:
     """Check that ``name`` ('auto', 'cpu', 'cuda', 'cuda:N') is a device here; return its Warp alias
     ('auto': the first CUDA device where there is one, else the CPU)."""
-    wp.init()
     if name == "auto":
         return wp.get_device("cuda").alias if wp.is_cuda_available() else "cpu"
     if name == "cpu":
@@ -41,6 +78,37 @@ def resolve_device(name: str) -> str:
 def device_description(device: str) -> str:
     d = wp.get_device(device)
     return d.name if d.is_cuda else "CPU"
+
+
+def _version_text(version: tuple[int, int] | None) -> str | None:
+    return None if version is None else ".".join(str(n) for n in version)
+
+
+def cuda_versions() -> dict:
+    """``driver``: the CUDA version the installed driver supports (None: no driver here);
+    ``toolkit``: the CUDA toolkit Warp's library was built with (None: a build without CUDA)."""
+    return {"driver": _version_text(wp.get_cuda_driver_version()),
+            "toolkit": _version_text(wp.get_cuda_toolkit_version())}
+
+
+def _host_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not a POSIX host
+        return None
+
+
+def devices() -> list[dict]:
+    """Each device Warp sees: ``alias``, ``name``, ``memory_bytes`` (the host's memory for the CPU)
+    and, for CUDA, ``compute_capability`` ("9.0") and ``multiprocessors``."""
+    found = []
+    for d in wp.get_devices():
+        if d.is_cuda:
+            found.append({"alias": d.alias, "name": d.name, "memory_bytes": int(d.total_memory),
+                          "compute_capability": f"{d.arch // 10}.{d.arch % 10}", "multiprocessors": d.sm_count})
+        else:
+            found.append({"alias": d.alias, "name": d.name, "memory_bytes": _host_memory_bytes()})
+    return found
 
 
 class RecordedLaunches:

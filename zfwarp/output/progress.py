@@ -1,14 +1,18 @@
-"""A run's progress: a tqdm bar on a terminal; elsewhere (a batch job's log, a pipe) a plain line
-every ``every_s`` seconds of wall time, so that logs do not fill with redrawn bars."""
+"""A run's progress: a tqdm bar on a terminal; elsewhere (a batch job's log, a pipe) a line of the
+``zfwarp`` logger (INFO) every ``every_s`` seconds of wall time, so that logs do not fill with
+redrawn bars and a run log keeps the lines."""
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 
 from tqdm import tqdm
 
 from zfwarp.config.units import ML_PER_UL, dyn_cm2_to_mmhg
+
+LOG = logging.getLogger("zfwarp")
 
 
 def _state(sim) -> str:
@@ -18,7 +22,8 @@ def _state(sim) -> str:
 
 
 class Progress:
-    """``update(sim, steps)`` after each run of steps; ``close()`` at the end."""
+    """``update(sim, steps)`` after each run of steps; ``close()`` at the end. ``terminal``: draw the
+    bar on ``stream`` (default: where ``stream`` is a terminal); False gives the lines instead."""
 
     def __init__(self, total_steps: int, initial_step: int = 0, stream=None, every_s: float = 30.0,
                  terminal: bool | None = None):
@@ -42,8 +47,8 @@ class Progress:
             self._last = now
             n = sim.model.step_count
             ms = 1e3 * (now - self._started) / max(1, n - self._start_step)
-            print(f"step {n}/{self.total} ({n / self.total:.0%}), {ms:.3g} ms/step, "
-                  f"{ms * (self.total - n) / 6e4:.1f} min left, {_state(sim)}", file=self.stream, flush=True)
+            LOG.info("step %d/%d (%.0f%%), %.3g ms/step, %.1f min left, %s", n, self.total, 100 * n / self.total,
+                     ms, ms * (self.total - n) / 6e4, _state(sim))
 
     def close(self) -> None:
         if self._bar is not None:
