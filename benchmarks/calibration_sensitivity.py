@@ -330,6 +330,14 @@ def main(argv=None) -> int:
             records.append(run_one(label, args.out / f"{label}.toml", args.out, args.runs, args.device,
                                    args.cycles, args.report_cycle))
         (args.out / "runs.json").write_text(json.dumps(records, indent=1) + "\n")
+    if args.table_only:
+        # the table's load rows need each run's time series; a results folder kept without them
+        # (they live in the repository's history) must not be tabulated into a thinner table
+        missing = [str(args.out / label / "timeseries.h5") for label in ["baseline", *(v[0] for v in variants)]
+                   if (args.out / label / "summary.json").is_file() and not (args.out / label / "timeseries.h5").is_file()]
+        if missing:
+            raise SystemExit(f"--table-only: {missing[0]} (and {len(missing) - 1} more) missing: restore the runs' "
+                             "time series from the repository's history, or run the study again")
     # the fixed instant of the mechanics table: 0.25 s into the reported cycle
     cycle_s = scene_table(base_scene)["inlet"].get("cycle_s", reconstruction.SHIPPED.cycle_s)
     tabulate(args.out, variants, args.step, args.runs, fixed_t_s=0.25 + cycle_s * ((args.report_cycle or 1) - 1))

@@ -288,6 +288,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=RESULTS / "leaflet_mechanics_gap-cpu-2026-12-20")
     parser.add_argument("--no-384", action="store_true", help="skip building the N = 384 valve")
     args = parser.parse_args()
+    needed = [POINTWISE_RUN / "model.h5", POINTWISE_RUN / "structure.h5", *(run / "timeseries.h5" for run in RUNS.values())]
+    missing = [path for path in needed if not path.is_file()]
+    if missing:
+        raise SystemExit(f"{missing[0].relative_to(RESULTS.parent.parent)} (and {len(missing) - 1} more) missing: "
+                         "restore the runs' files from the commit benchmarks/results/README.md names")
 
     result = {"load": load_on_closed_valve()}
     model = load_h5(POINTWISE_RUN / "model.h5")
