@@ -23,11 +23,10 @@ def thin(source: Path, target: Path, instants: list[float]) -> None:
         keep = sorted({int(np.argmin(np.abs(t - s))) for s in instants}) if len(t) else []
         for key, value in f.attrs.items():
             g.attrs[key] = value
-        # the xdmf group (fields.xmf's copies) stays behind: the thinned run is read through vtk/, not fields.xmf
+        # the xdmf group (fields.xdmf's copies) stays behind: the thinned run is read through vtk/, not fields.xdmf;
+        # the snapshots (t_s and the arrays over it) are the resizable datasets, the coordinates and constants not
         for name, data in ((n, d) for n, d in f.items() if isinstance(d, h5py.Dataset)):
-            g.create_dataset(name, data=data[keep] if data.ndim and data.shape[0] == len(t)
-                             and name not in ("point_index", "solid_cells")
-                             else data[...])
+            g.create_dataset(name, data=data[keep] if data.maxshape and data.maxshape[0] is None else data[...])
 
 
 def main(run_dir: Path, out: Path) -> None:

@@ -151,6 +151,7 @@ def test_the_valve_example_runs_the_default_scene_through_the_api(tmp_path):
     assert result.returncode == 0, result.stderr
     printed = [line for line in result.stdout.splitlines() if line.startswith("t =")]
     assert len(printed) == 1 and "10.0 ms" in printed[0]
+    assert any(line.startswith("largest valve flow") for line in result.stdout.splitlines())  # read by open_run
     with h5py.File(tmp_path / "run" / "timeseries.h5") as f:
         assert f["t_s"][-1] == pytest.approx(0.012, abs=1e-5)
         assert f["q_valve_ml_s"][-1] > 0 and f.attrs["cycle_s"] == pytest.approx(0.32)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zfwarp.output.timeseries import TimeseriesWriter, column_units
+from zfwarp.output.labels import column_units
+from zfwarp.output.timeseries import TimeseriesWriter
 
 xr = pytest.importorskip("xarray")  # in the [test] extra; h5netcdf is its HDF5 engine
 

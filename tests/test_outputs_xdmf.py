@@ -1,4 +1,4 @@
-"""fields.xmf: the XDMF description the field writer leaves beside fields.h5, read as a reader would
+"""fields.xdmf: the XDMF description the field writer leaves beside fields.h5, read as a reader would
 (xml.etree and h5py; VTK's XDMF reader where installed), on a small run with solid cells."""
 
 from __future__ import annotations
@@ -85,11 +85,11 @@ def _numbers(item):
     return np.array([float(x) for x in item.text.split()])
 
 
-def test_fields_xmf_describes_fields_h5_with_physical_x_y_z(tmp_path):
+def test_fields_xdmf_describes_fields_h5_with_physical_x_y_z(tmp_path):
     from zfwarp.fluid.grid import Grid
 
     out = _run(tmp_path, with_ring=True)
-    root = ET.parse(out / "fields.xmf").getroot()
+    root = ET.parse(out / "fields.xdmf").getroot()
     assert root.tag == "Xdmf" and root.get("Version") == "3.0"
     collections = {g.get("Name"): g for g in root.find("Domain").findall("Grid")}
     assert set(collections) == {"fluid", "structure"}
@@ -101,8 +101,8 @@ def test_fields_xmf_describes_fields_h5_with_physical_x_y_z(tmp_path):
         times = h5["t_s"][()]
         fluid = collections["fluid"].findall("Grid")
         assert len(times) == len(fluid) == 3
-        xmf_times = [float(g.find("Time").get("Value")) for g in fluid]
-        assert np.all(np.diff(xmf_times) > 0) and xmf_times == times.tolist()
+        xdmf_times = [float(g.find("Time").get("Value")) for g in fluid]
+        assert np.all(np.diff(xdmf_times) > 0) and xdmf_times == times.tolist()
         nx, ny, nz = grid.shape
         # x varies fastest in the data, so ParaView's x is the physical x: dims and geometry list z, y, x
         point = np.array([0.0043, -0.0071, 0.0029])  # x != y != z, inside the lumen
@@ -145,14 +145,16 @@ def test_fields_xmf_describes_fields_h5_with_physical_x_y_z(tmp_path):
         assert [float(g.find("Time").get("Value")) for g in structure] == times.tolist()
         last = structure[-1]
         topology = last.find("Topology")
-        assert topology.get("TopologyType") == "Polyline" and topology.get("NodesPerElement") == "2"
-        links = _dataset(topology.find("DataItem"), out, h5)
-        assert int(topology.get("NumberOfElements")) == links.shape[0] == 40
+        assert topology.get("TopologyType") == "Mixed" and int(topology.get("NumberOfElements")) == 40
+        # each link a polyline (XDMF's cell type 2) of 2 points; the ring has no leaflet quads
+        cells = _dataset(topology.find("DataItem"), out, h5)[()].reshape(40, 4)
+        assert (cells[:, :2] == 2).all()
+        np.testing.assert_array_equal(cells[:, 2:], np.stack([np.arange(40), np.roll(np.arange(40), -1)], 1))
         points = _dataset(last.find("Geometry/DataItem"), out, h5)
         np.testing.assert_array_equal(points[()], h5["points_cm"][-1])
 
 
-def test_vtk_reads_fields_xmf_and_the_fluid_image_carries_the_solid_cells(tmp_path):
+def test_vtk_reads_fields_xdmf_and_the_fluid_image_carries_the_solid_cells(tmp_path):
     """The run without a structure: export_vtk's .vti has the solid mask of the solver, and VTK's XDMF
     reader (ParaView's) puts the last snapshot's pressure at its physical cell."""
     pv = pytest.importorskip("pyvista")
@@ -160,7 +162,7 @@ def test_vtk_reads_fields_xmf_and_the_fluid_image_carries_the_solid_cells(tmp_pa
     from zfwarp.output.vtk import read_pvd
 
     out = _run(tmp_path, with_ring=False)
-    assert not (out / "fields.xmf.tmp").exists()
+    assert not (out / "fields.xdmf.tmp").exists() and not (out / "fields.xmf").exists()
     with h5py.File(out / "fields.h5", "r") as h5:
         p, w, solid = h5["p_dyn_cm2"][-1], h5["w_cm_s"][-1], h5["solid_cells"][()]
         cells, origin, h = h5.attrs["cells"], h5.attrs["origin_cm"], float(h5.attrs["h_cm"])
@@ -172,7 +174,7 @@ def test_vtk_reads_fields_xmf_and_the_fluid_image_carries_the_solid_cells(tmp_pa
 
     vtk = pytest.importorskip("vtkmodules.all")
     reader = vtk.vtkXdmfReader()
-    reader.SetFileName(str(out / "fields.xmf"))
+    reader.SetFileName(str(out / "fields.xdmf"))
     reader.UpdateInformation()
     reader.UpdateTimeStep(reader.GetOutputInformation(0).Get(vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS())[-1])
     read = pv.wrap(reader.GetOutputDataObject(0))

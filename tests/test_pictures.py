@@ -150,11 +150,30 @@ def test_without_snapshots_only_the_waveforms(run_dir, tmp_path, run_module):
     result = run_module("zfwarp.pictures", str(bare))
     assert result.returncode == 0, result.stderr
     assert "wrote waveforms.png" in result.stdout
-    assert all(f"skipped {name}" in result.stdout for name in (*PICTURES_3D, "movie"))
+    assert all(f"skipped {name}: no VTK snapshots (vtk/fluid.pvd, vtk/structure.pvd) and no fields.h5 to make them "
+               "from" in result.stdout for name in (*PICTURES_3D, "movie"))
     assert not_blank(bare / "pictures" / "waveforms.png")
     missing = run_module("zfwarp.pictures", str(tmp_path / "nowhere"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
     assert len(missing.stderr.strip().splitlines()) == 1 and "no timeseries.h5" in missing.stderr
+
+
+def test_a_run_that_wrote_no_field_snapshots_is_told_why_and_what_to_set(run_dir, tmp_path, capsys):
+    """fields.h5 as a run of 640 rows leaves it when its snapshots are every 1000 steps from step 700."""
+    import h5py
+
+    (tmp_path / "timeseries.h5").write_bytes((run_dir / "timeseries.h5").read_bytes())
+    with h5py.File(tmp_path / "fields.h5", "w") as f:
+        f.create_dataset("t_s", shape=(0,), maxshape=(None,), dtype="f8")
+        f.attrs.update(snapshot_every_steps=1000, snapshot_from_step=700, snapshot_at_step=-1)
+    assert pictures_main([str(tmp_path), "--no-movie"]) == 0
+    printed = capsys.readouterr().out
+    assert "VTK snapshots from fields.h5" not in printed and not (tmp_path / "vtk").exists()
+    why = ("fields.h5 holds no snapshots: the run wrote none because it ended at t = 0.64 s, before its first field "
+           "snapshot at step 1000 (every 1000 steps from step 700, [output] fields_from_s); set [output] "
+           "fields_every_s (or an earlier fields_from_s) or run longer")
+    assert all(f"skipped {name}: {why}" in printed for name in PICTURES_3D)
+    assert json.loads((tmp_path / "pictures" / "pictures.json").read_text())["skipped"]["mechanics.png"] == why
 
 
 def test_a_summary_of_format_1_counted_its_cycles_from_0():

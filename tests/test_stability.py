@@ -258,8 +258,8 @@ def test_the_state_is_checked_before_a_snapshot_reads_it(tmp_path):
     with h5py.File(out / "fields.h5") as f:
         assert f["t_s"][:] == pytest.approx(2.0e-6 * np.arange(2, 15, 2), rel=1e-9)
         assert np.isfinite(f["w_cm_s"][:]).all()
-        # fields.xmf, rewritten after each snapshot, lists every one the stopped run kept
-        fluid = ET.parse(out / "fields.xmf").getroot().find("Domain/Grid[@Name='fluid']")
+        # fields.xdmf, rewritten after each snapshot, lists every one the stopped run kept
+        fluid = ET.parse(out / "fields.xdmf").getroot().find("Domain/Grid[@Name='fluid']")
         assert [float(g.find("Time").get("Value")) for g in fluid.findall("Grid")] == f["t_s"][:].tolist()
     with h5py.File(out / "last_good_state.h5") as f:
         assert int(f.attrs["step"]) == 15  # the monitor's check at 15 passed

@@ -10,6 +10,7 @@ The public API, in the order a script uses it::
     sim = zfwarp.Simulation(model, stop_time_s=0.01,
                             callbacks=[zfwarp.Callback(print_flow, zfwarp.TimeInterval(1e-3))])
     sim.run()
+    run = zfwarp.open_run("runs/zebrafish_small-...")       # a run directory: summary, time series, fields
 
 Layers, each readable alone, data flowing one way: scenes, units, errors and devices in ``config``;
 the grid and the fluid solver in ``fluid``; structures in ``structure`` and their construction in
@@ -48,6 +49,7 @@ _API = {
     "WallTimeInterval": "zfwarp.timestepping.schedules",
     "scene_structure": "zfwarp.timestepping.model",
     "scene_writers": "zfwarp.output.writers",
+    "open_run": "zfwarp.output.results",
 }
 
 __all__ = ["__version__", *_API]

@@ -25,8 +25,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from zfwarp.output.export import export_vtk
     from zfwarp.output.pictures import make_pictures
-    if not (args.run_dir / "vtk").is_dir() and (args.run_dir / "fields.h5").is_file():
-        print(f"wrote {export_vtk(args.run_dir)} VTK snapshots from fields.h5 to {args.run_dir / 'vtk'}")
+    if not (args.run_dir / "vtk" / "fluid.pvd").is_file() and (args.run_dir / "fields.h5").is_file():
+        frames = export_vtk(args.run_dir)
+        if frames:
+            print(f"wrote {frames} VTK snapshots from fields.h5 to {args.run_dir / 'vtk'}")
     report = make_pictures(args.run_dir, args.out, instants=args.instants, movie=not args.no_movie)
     if report["metrics_error"]:
         print(f"{report['metrics_error']}; systole is not marked, the instants span every snapshot and the "

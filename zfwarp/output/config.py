@@ -15,7 +15,8 @@ class OutputConfig:
                                       "read for the leaflet mechanics); 0: 64 a cycle", ge=0.0)
     fields_every_s: float = option(0.0, doc="simulated time between snapshots of the fluid and all points "
                                    "(fields.h5: the VTK series and the pictures are made from it); 0: 16 a "
-                                   "cycle (or 16 a run)", ge=0.0)
+                                   "cycle (or 16 a run), at least 4 a run from fields_from_s, and one at the "
+                                   "run's last step", ge=0.0)
     fields_from_s: float = option(0.0, doc="no fields.h5 snapshots before this time (s), to keep the file small",
                                   ge=0.0)
     checkpoint_every_steps: int = option(0, doc="steps between checkpoints (checkpoint_<step>.h5, the whole state, "

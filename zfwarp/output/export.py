@@ -29,24 +29,40 @@ def structure_model_of(run_dir: Path):
     return load_h5(path)
 
 
+def fields_grid(f) -> Grid:
+    """The grid of an open fields.h5, from its attributes."""
+    return Grid(tuple(int(n) for n in f.attrs["cells"]), float(f.attrs["h_cm"]),
+                tuple(float(x) for x in f.attrs["origin_cm"]))
+
+
+def snapshot_meshes(f, s: int, grid: Grid, model=None):
+    """Snapshot ``s`` of an open fields.h5 as pyvista meshes: the fluid ImageData (``fluid_image``,
+    with the solid cells where the file has them) and, given the run's structure ``model``, the
+    structure PolyData (``structure_polydata``); None without a model."""
+    solid = f["solid_cells"][...] if "solid_cells" in f else None
+    fluid = fluid_image(grid, *(f[name][s].astype(float) for name in ("u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2")),
+                        solid)
+    return fluid, None if model is None else structure_polydata(model, f["points_cm"][s].astype(float))
+
+
 def export_vtk(run_dir: str | Path) -> int:
-    """Write RUN_DIR/vtk/ from RUN_DIR/fields.h5; returns the number of snapshots."""
+    """Write RUN_DIR/vtk/ from RUN_DIR/fields.h5; returns the number of snapshots (0: nothing written)."""
     import h5py
 
     run_dir = Path(run_dir)
     with h5py.File(run_dir / "fields.h5", "r") as f:
-        grid = Grid(tuple(int(n) for n in f.attrs["cells"]), float(f.attrs["h_cm"]),
-                    tuple(float(x) for x in f.attrs["origin_cm"]))
         times = f["t_s"][...]
-        solid = f["solid_cells"][...] if "solid_cells" in f else None
+        if not len(times):
+            return 0
+        grid = fields_grid(f)
         model = structure_model_of(run_dir) if "points_cm" in f else None
         fluid = VTKSeries(run_dir / "vtk", "fluid")
         structure = VTKSeries(run_dir / "vtk", "structure") if model is not None else None
         for s, t in enumerate(times):
-            fluid.add(float(t), fluid_image(grid, *(f[name][s].astype(float) for name in
-                                                   ("u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2")), solid))
+            image, poly = snapshot_meshes(f, s, grid, model)
+            fluid.add(float(t), image)
             if structure is not None:
-                structure.add(float(t), structure_polydata(model, f["points_cm"][s].astype(float)))
+                structure.add(float(t), poly)
     return len(times)
 
 
@@ -60,7 +76,8 @@ def run_pictures(out: Path) -> list[str]:
 
     frames = export_vtk(out)
     report = make_pictures(out)
-    lines = [f"wrote {frames} VTK snapshots to {out}/vtk/ and {', '.join(report['written'])} to {out}/pictures/"]
+    lines = [(f"wrote {frames} VTK snapshots to {out}/vtk/ and " if frames else "wrote ") +
+             f"{', '.join(report['written'])} to {out}/pictures/"]
     lines += [f"skipped {name}: {reason}" for name, reason in report["skipped"].items()]
     if report["metrics_error"]:
         lines.append(report["metrics_error"])

@@ -199,8 +199,7 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
     if not ((vtk_dir / "fluid.pvd").is_file() and (vtk_dir / "structure.pvd").is_file()):
         waveforms_png(out / "waveforms.png", series, metrics, scene)
         report["written"]["waveforms.png"] = "matplotlib"
-        report["skipped"].update({name: "no VTK snapshots (vtk/fluid.pvd, vtk/structure.pvd)"
-                                  for name in (*PICTURES_3D, "movie")})
+        report["skipped"].update({name: no_snapshots_reason(run_dir, series) for name in (*PICTURES_3D, "movie")})
         return _with_index(out, report)
 
     fluid, structure = read_pvd(vtk_dir / "fluid.pvd"), read_pvd(vtk_dir / "structure.pvd")
@@ -237,6 +236,31 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
     else:
         report["skipped"]["movie"] = "--no-movie"
     return _with_index(out, report)
+
+
+def no_snapshots_reason(run_dir: Path, series: dict) -> str:
+    """Why a run directory has no VTK series (vtk/fluid.pvd and vtk/structure.pvd) to draw, and how
+    to get one."""
+    import h5py
+
+    missing = "no VTK snapshots (vtk/fluid.pvd, vtk/structure.pvd)"
+    path = run_dir / "fields.h5"
+    if not path.is_file():
+        return f"{missing} and no fields.h5 to make them from"
+    with h5py.File(path, "r") as f:
+        count, has_points, attrs = f["t_s"].shape[0], "points_cm" in f, dict(f.attrs)
+    if count and not has_points:
+        return f"{missing}: fields.h5 holds no structure points (the scene has no [ib] structure to draw)"
+    if count:
+        return f"{missing}: make them from fields.h5's {count} snapshots with zfwarp pictures {run_dir}"
+    times, steps = series.get("t_s", ()), series.get("step", ())
+    ended = ("it stopped before its first time-series row" if not len(times) else
+             f"it ended at t = {float(times[-1]):.6g} s" + (f" (step {int(steps[-1])})" if len(steps) else ""))
+    every, start = int(attrs.get("snapshot_every_steps", 0)), int(attrs.get("snapshot_from_step", 0))
+    first = (f" at step {-(-max(start, 1) // every) * every} (every {every} steps"
+             + (f" from step {start}, [output] fields_from_s" if start else "") + ")") if every else ""
+    return (f"fields.h5 holds no snapshots: the run wrote none because {ended}, before its first field snapshot"
+            f"{first}; set [output] fields_every_s (or an earlier fields_from_s) or run longer")
 
 
 def _with_index(out: Path, report: dict) -> dict:

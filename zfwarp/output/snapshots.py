@@ -3,7 +3,9 @@ killed run keeps every snapshot written before), in plain HDF5 so any machine ca
 
 A run writes two: structure.h5 (the leaflet points' positions, often: the leaflet mechanics are
 computed from it at any saved instant) and fields.h5 (the fluid and all points, seldom: the VTK
-series for ParaView and the pictures are made from it, also on another machine).
+series for ParaView and the pictures are made from it, also on another machine). Both are labelled
+for netCDF readers (``output.labels``): ``xarray.open_dataset(path, engine="h5netcdf")`` gives every
+array with named dimensions, its coordinates and units.
 """
 
 from __future__ import annotations
@@ -14,28 +16,40 @@ import numpy as np
 
 from zfwarp.config.errors import ConfigError
 from zfwarp.output import error_reason
+from zfwarp.output.labels import Variable, describe, write_coordinate
+
+TIME = "t_s"
 
 
 class SnapshotRecorder:
-    """Datasets ``t_s`` (s,) and one (s, *shape) dataset per named array; constant arrays and
-    attributes are written once. ``resume_after`` (a resumed run): reopen the file and drop the
-    snapshots after that time, which the run computes again."""
+    """Datasets ``t_s`` (s,) and one (s, ...) dataset per snapshot variable over the dimensions it
+    names; the coordinates of those dimensions (each its dimension's scale, ``output.labels``), the
+    constants and the attributes are written once. ``resume_after`` (a resumed run): reopen the file
+    and drop the snapshots after that time, which the run computes again."""
 
-    def __init__(self, path: Path, shapes: dict[str, tuple], dtype, constants: dict | None = None,
-                 attrs: dict | None = None, *, resume_after: float | None = None):
+    def __init__(self, path: Path, variables: dict[str, Variable], dtype, coordinates: dict[str, Variable],
+                 constants: dict[str, Variable] | None = None, attrs: dict | None = None, *,
+                 resume_after: float | None = None):
         import h5py
 
         self.path = Path(path)
+        shapes = {name: tuple(len(coordinates[d].data) for d in v.dims) for name, v in variables.items()}
         if resume_after is not None:
             self._reopen(shapes, resume_after)
             return
         self._file = h5py.File(self.path, "w")
-        self._t = self._file.create_dataset("t_s", shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
-        self._data = {name: self._file.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
-                                                      chunks=(1, *shape))
-                      for name, shape in shapes.items()}
-        for name, value in (constants or {}).items():
-            self._file.create_dataset(name, data=value)
+        self._t = write_coordinate(self._file, TIME, Variable("time"), shape=(0,), maxshape=(None,), dtype="f8",
+                                   chunks=(256,))
+        for name, coordinate in coordinates.items():
+            write_coordinate(self._file, name, coordinate)
+        self._data = {}
+        for name, variable in variables.items():
+            shape = shapes[name]
+            self._data[name] = self._file.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape),
+                                                         dtype=dtype, chunks=(1, *shape))
+            describe(self._data[name], variable, (TIME, *variable.dims))
+        for name, constant in (constants or {}).items():
+            describe(self._file.create_dataset(name, data=constant.data), constant)
         for key, value in (attrs or {}).items():
             self._file.attrs[key] = value
 

@@ -3,9 +3,10 @@ at any moment (even by SIGKILL) leaves a readable file with every row flushed be
 
 The file has one resizable, chunked dataset per column, all of one length, and the attributes
 given. The first column is the key a resume truncates on (the step, or the time). Each dataset
-carries its ``units`` (read from the name's unit suffix, ``q_valve_ml_s`` -> ``ml/s``); ``t_s`` is a
-dimension scale of all the others, so netCDF readers (xarray with h5netcdf) open the file with time
-as its coordinate; counts (``step``, ``cg_iterations``) are integers.
+carries its ``units`` (read from the name's unit suffix, ``q_valve_ml_s`` -> ``ml/s``) and its
+``long_name``; ``t_s`` is a dimension scale of all the others, so netCDF readers (xarray with
+h5netcdf) open the file with time as its coordinate (``output.labels``); counts (``step``,
+``cg_iterations``) are integers.
 """
 
 from __future__ import annotations
@@ -16,12 +17,10 @@ import numpy as np
 
 from zfwarp.config.errors import ConfigError
 from zfwarp.output import error_reason, hdf5_os_error, new_hdf5, output_error, replacing, set_attrs
+from zfwarp.output.labels import Variable, describe
 
 CHUNK_ROWS = 1024
 INTEGER_COLUMNS = ("step", "cg_iterations")
-# unit suffixes of column names, longest first
-UNITS = (("_ml_s", "ml/s"), ("_cm_s", "cm/s"), ("_mmhg", "mmHg"), ("_dyn_cm2", "dyn/cm^2"), ("_erg", "erg"),
-         ("_ul", "ul"), ("_cm", "cm"), ("_s", "s"))
 
 
 def column_dtype(name: str):
@@ -29,29 +28,25 @@ def column_dtype(name: str):
     return np.int64 if name in INTEGER_COLUMNS else np.float64
 
 
-def column_units(name: str) -> str:
-    """The unit a column's name carries ("1" for a count or a ratio)."""
-    return next((unit for suffix, unit in UNITS if name.endswith(suffix)), "1")
-
-
-def describe_columns(f, columns: list[str]) -> None:
-    """Units on every column; ``t_s`` as the dimension scale of the others."""
-    for name in columns:
-        f[name].attrs["units"] = column_units(name)
+def describe_columns(f, columns: list[str], long_names: dict[str, str] | None = None) -> None:
+    """Units and long names (default the column's name) on every column; ``t_s`` as the dimension
+    scale of the others."""
+    long_names = long_names or {}
     if "t_s" in columns:
         f["t_s"].make_scale("t_s")
-        for name in columns:
-            if name != "t_s":
-                f[name].dims[0].attach_scale(f["t_s"])
+    for name in columns:
+        dims = ("t_s",) if "t_s" in columns and name != "t_s" else ()
+        describe(f[name], Variable(long_names.get(name) or name.replace("_", " ")), dims)
 
 
 class TimeseriesWriter:
     """``TimeseriesWriter(path, columns, attrs)`` starts a new file (replacing one there);
     ``TimeseriesWriter.resume(path, after)`` continues one. ``append`` a row per sample; every
-    ``flush_every`` rows (and on ``flush``/``close``) the buffer goes to the file and to the OS."""
+    ``flush_every`` rows (and on ``flush``/``close``) the buffer goes to the file and to the OS.
+    ``long_names``: what each column is (its ``long_name``; default the name)."""
 
     def __init__(self, path: Path, columns: list[str], attrs: dict | None = None, *, flush_every: int = 50,
-                 initial_rows: dict[str, np.ndarray] | None = None):
+                 initial_rows: dict[str, np.ndarray] | None = None, long_names: dict[str, str] | None = None):
         import h5py
 
         if not columns or len(set(columns)) != len(columns):
@@ -69,7 +64,7 @@ class TimeseriesWriter:
                 dtype = column_dtype(name)
                 f.create_dataset(name, data=rows.get(name, np.zeros(0, dtype)), maxshape=(None,), chunks=(CHUNK_ROWS,),
                                  dtype=dtype)
-            describe_columns(f, self.columns)
+            describe_columns(f, self.columns, long_names)
             set_attrs(f, {**(attrs or {}), "columns": self.columns})
         try:
             self._file = h5py.File(self.path, "r+")
@@ -88,6 +83,7 @@ class TimeseriesWriter:
             with h5py.File(path, "r") as f:
                 columns = list(f.attrs["columns"])
                 data = {name: f[name][()] for name in columns}
+                long_names = {name: f[name].attrs.get("long_name") for name in columns}
                 # "stopped" said how the interrupted run ended; the resumed one goes on
                 attrs = {k: v for k, v in f.attrs.items() if k not in ("columns", "stopped")}
         except (OSError, KeyError) as err:
@@ -96,7 +92,7 @@ class TimeseriesWriter:
         n = min(len(v) for v in data.values())  # equal unless a kill hit a flush between two columns
         keep = data[columns[0]][:n] <= after
         return cls(path, columns, attrs, flush_every=flush_every,
-                   initial_rows={k: v[:n][keep] for k, v in data.items()})
+                   initial_rows={k: v[:n][keep] for k, v in data.items()}, long_names=long_names)
 
     def append(self, row: dict[str, float]) -> None:
         if row.keys() != set(self.columns):
@@ -141,11 +137,12 @@ class TimeseriesWriter:
         self.close()
 
 
-def write_timeseries(path: Path, columns: dict[str, list], attrs: dict) -> None:
+def write_timeseries(path: Path, columns: dict[str, list], attrs: dict,
+                     long_names: dict[str, str] | None = None) -> None:
     """Write equal-length columns (one dataset each) and attributes to an HDF5 file at once,
     described as the appending writer describes its columns."""
     with replacing(path) as tmp, new_hdf5(tmp) as f:
         for name, values in columns.items():
             f.create_dataset(name, data=np.asarray(values, dtype=column_dtype(name)))
-        describe_columns(f, list(columns))
+        describe_columns(f, list(columns), long_names)
         set_attrs(f, attrs)

@@ -12,34 +12,68 @@ import numpy as np
 
 from zfwarp.config.units import dyn_cm2_to_mmhg
 from zfwarp.output.checkpoint import write_checkpoint
+from zfwarp.output.labels import Variable, component_coordinate
 from zfwarp.output.snapshots import SnapshotRecorder
 from zfwarp.output.summary import series_attrs
 from zfwarp.output.timeseries import TimeseriesWriter
-from zfwarp.output.xdmf import XdmfFields
+from zfwarp.output.xdmf import StructureCells, XdmfFields
 from zfwarp.structure.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
 from zfwarp.timestepping.callbacks import Writer
 from zfwarp.timestepping.schedules import IterationInterval, TimeInterval
 
-# the time series; its first column is the key a resume cuts the rows after the checkpoint on
-COLUMNS = ("step", "t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_valve_ml_s", "q_outlet_ml_s", "cg_iterations",
-           "max_speed_cm_s", "leaflet_kinetic_energy_erg")
+# the time series, each column with what it is; its first column is the key a resume cuts the rows
+# after the checkpoint on
+COLUMNS = {"step": "time step", "t_s": "time", "p_v_mmhg": "ventricular (inlet) pressure P_V",
+           "p_ao_mmhg": "aortic (outlet) pressure P_Ao", "q_inlet_ml_s": "flow rate through the inlet",
+           "q_valve_ml_s": "flow rate through the valve (annulus plane)",
+           "q_outlet_ml_s": "flow rate through the outlet",
+           "cg_iterations": "pressure solver iterations of the step", "max_speed_cm_s": "largest fluid speed",
+           "leaflet_kinetic_energy_erg": "kinetic energy of the leaflet points"}
 EVENTS = ("sample", "structure", "fields", "checkpoint")  # the writers' cadences, as a checkpoint keeps them
+MIN_FIELD_SNAPSHOTS = 4  # a run of the default cadence, however short, has at least these
 
 
 def scene_cadences(model, steps: int) -> dict[str, int]:
     """Steps between two events of each writer, from the scene's [output] (0 there: ~2000 rows,
     64 leaflet snapshots, 16 field snapshots and 16 checkpoints a cycle; without a cycle, fractions
-    of the run's ``steps``)."""
+    of the run's ``steps``). Field snapshots by default are also at least MIN_FIELD_SNAPSHOTS from
+    ``fields_from_s`` to the run's end, so a run shorter than a cycle has some."""
     out, dt, cycle = model.scene.output, model.dt_s, model.cycle_s
 
     def every(interval_s: float, default_s: float | None, fallback: int) -> int:
         seconds = interval_s or default_s
         return TimeInterval(seconds).bind(dt).steps if seconds else fallback
 
+    fields = every(out.fields_every_s, cycle and cycle / 16, max(1, steps // 16))
+    if not out.fields_every_s:
+        fields = min(fields, max(1, (steps - first_step(out.fields_from_s, dt)) // MIN_FIELD_SNAPSHOTS))
     return {"sample": out.sample_every_steps or every(0.0, cycle and cycle / 2000, max(1, steps // 200)),
             "structure": every(out.structure_every_s, cycle and cycle / 64, max(1, steps // 16)),
-            "fields": every(out.fields_every_s, cycle and cycle / 16, max(1, steps // 16)),
+            "fields": fields,
             "checkpoint": out.checkpoint_every_steps or every(0.0, cycle and cycle / 16, 10000)}
+
+
+def first_step(from_s: float, dt_s: float) -> int:
+    """The first step a field snapshot may be at: [output] fields_from_s in steps."""
+    return int(round(from_s / dt_s))
+
+
+class AndAtStep(IterationInterval):
+    """Due every ``steps`` steps and at step ``last`` (a run's end, so its final state is saved)."""
+
+    def __init__(self, steps: int, last: int):
+        super().__init__(steps)
+        self.last = int(last)
+
+    def due(self, step: int) -> bool:
+        return super().due(step) or step == self.last
+
+    def next_step(self, step: int) -> int:
+        regular = super().next_step(step)
+        return min(regular, self.last) if step < self.last else regular
+
+    def __repr__(self) -> str:
+        return f"AndAtStep({self.steps}, {self.last})"
 
 
 class TimeSeriesRecorder(Writer):
@@ -48,7 +82,7 @@ class TimeSeriesRecorder(Writer):
 
     def __init__(self, model, path: Path, schedule, attrs: dict, resume_step: int | None = None):
         self.schedule = schedule
-        self.series = (TimeseriesWriter(path, list(COLUMNS), attrs) if resume_step is None
+        self.series = (TimeseriesWriter(path, list(COLUMNS), attrs, long_names=COLUMNS) if resume_step is None
                        else TimeseriesWriter.resume(path, resume_step))
         self.leaflets, self.point_mass_g = None, 0.0
         if model.integrator is not None and model.is_valve:
@@ -89,8 +123,10 @@ class StructureRecorder(Writer):
     def __init__(self, model, path: Path, schedule, attrs: dict, resume_after_s: float | None = None):
         self.schedule = schedule
         self.leaflets = np.flatnonzero(model.structure_model.point_kind == KIND_LEAFLET)
-        self.snapshots = SnapshotRecorder(path, {"positions_cm": (len(self.leaflets), 3)}, "f8",
-                                          {"point_index": self.leaflets}, attrs, resume_after=resume_after_s)
+        self.snapshots = SnapshotRecorder(
+            path, {"positions_cm": Variable("positions of the leaflet points", ("point_index", "component"))}, "f8",
+            {"point_index": point_index(self.leaflets), "component": component_coordinate()}, None, attrs,
+            resume_after=resume_after_s)
 
     def __call__(self, sim) -> None:
         self.snapshots.add(sim.model.time_s, positions_cm=sim.model.positions_numpy()[self.leaflets])
@@ -102,29 +138,58 @@ class StructureRecorder(Writer):
         self.snapshots.close()
 
 
+def point_index(ids) -> Variable:
+    """The dimension of a structure's points, labelled by their numbers in the structure model."""
+    return Variable("structure point (its index in the structure model)", data=np.asarray(ids, dtype=np.int64))
+
+
+def grid_coordinates(grid) -> dict[str, Variable]:
+    """The dimensions of the fields on the grid: the cell centres ``x_cm``, ``y_cm``, ``z_cm`` and
+    the faces ``x_face_cm``, ... (cm)."""
+    centres = {f"{a}_cm": Variable(f"{a} of the cell centres", data=grid.cell_centres(i)) for i, a in enumerate("xyz")}
+    faces = {f"{a}_face_cm": Variable(f"{a} of the {a} faces", data=grid.face_coordinates(i)[i])
+             for i, a in enumerate("xyz")}
+    return centres | faces
+
+
+CELL_DIMS = ("x_cm", "y_cm", "z_cm")
+FIELDS = {"u_cm_s": Variable("x velocity, on the x faces", ("x_face_cm", "y_cm", "z_cm")),
+          "v_cm_s": Variable("y velocity, on the y faces", ("x_cm", "y_face_cm", "z_cm")),
+          "w_cm_s": Variable("z velocity, on the z faces", ("x_cm", "y_cm", "z_face_cm")),
+          "p_dyn_cm2": Variable("pressure, at the cell centres", CELL_DIMS)}
+
+
 class FieldRecorder(Writer):
     """The fluid's velocity and pressure and all points every ``schedule`` from ``from_s`` on
-    (fields.h5, float32), with the solid cells once (``solid_cells``, where the scene has any) and
-    fields.xmf beside it, rewritten after every snapshot so ParaView opens the run at any time."""
+    (fields.h5, float32, labelled for netCDF readers), with the solid cells once (``solid_cells``,
+    where the scene has any) and fields.xdmf beside it, rewritten after every snapshot so ParaView
+    opens the run at any time. The cadence (steps, the first step, whether the run's last step is
+    one) is kept in fields.h5's attributes, so a reader can tell why it holds none."""
 
     def __init__(self, model, path: Path, schedule, attrs: dict, from_s: float = 0.0,
                  resume_after_s: float | None = None):
         self.schedule = schedule
-        self.from_step = int(round(from_s / model.dt_s))
+        self.from_step = first_step(from_s, model.dt_s)
         grid = model.fluid.grid
-        shapes = {"u_cm_s": grid.face_shape(0), "v_cm_s": grid.face_shape(1), "w_cm_s": grid.face_shape(2),
-                  "p_dyn_cm2": grid.shape}
-        links = None
+        variables, coordinates = dict(FIELDS), grid_coordinates(grid)
+        structure = None
         if model.integrator is not None:
-            shapes["points_cm"] = (model.structure.n_points, 3)
-            links = model.structure_model.link_ends
+            variables["points_cm"] = Variable("positions of the structure points", ("point_index", "component"))
+            coordinates.update(point_index=point_index(np.arange(model.structure.n_points)),
+                               component=component_coordinate())
+            structure = StructureCells.of(model.structure_model)
         solid = model.fluid.boundary.solid_cells(grid.shape)
         solid = solid if solid.any() else None
-        constants = None if solid is None else {"solid_cells": solid.astype(np.uint8)}
-        self.snapshots = SnapshotRecorder(path, shapes, "f4", constants,
+        constants = None if solid is None else {
+            "solid_cells": Variable("1 a solid cell (outside the lumen), 0 fluid", CELL_DIMS, solid.astype(np.uint8))}
+        self.snapshots = SnapshotRecorder(path, variables, "f4", coordinates, constants,
                                           {**attrs, "h_cm": grid.h_cm, "origin_cm": grid.origin_cm,
                                            "cells": grid.shape}, resume_after=resume_after_s)
-        self.xdmf = XdmfFields(self.snapshots.file, Path(path).with_suffix(".xmf"), grid, solid, links)
+        # this part's cadence (a resumed run may end elsewhere)
+        self.snapshots.file.attrs.update({"dt_s": model.dt_s, "snapshot_every_steps": schedule.bind(model.dt_s).steps,
+                                          "snapshot_from_step": self.from_step,
+                                          "snapshot_at_step": getattr(schedule, "last", -1)})
+        self.xdmf = XdmfFields(self.snapshots.file, Path(path).with_suffix(".xdmf"), grid, solid, structure)
 
     def __call__(self, sim) -> None:
         if sim.model.step_count >= self.from_step:
@@ -182,6 +247,8 @@ def scene_writers(model, out: Path, steps: int, attrs: dict | None = None, resum
     if model.integrator is not None and model.is_valve:
         writers.append(StructureRecorder(model, out / "structure.h5", IterationInterval(every["structure"]), tags,
                                          after_s))
-    writers.append(FieldRecorder(model, out / "fields.h5", IterationInterval(every["fields"]), tags,
-                                 model.scene.output.fields_from_s, after_s))
+    # the default cadence also saves the run's final state; an explicit one is kept as it is
+    fields = (IterationInterval(every["fields"]) if model.scene.output.fields_every_s else
+              AndAtStep(every["fields"], steps))
+    writers.append(FieldRecorder(model, out / "fields.h5", fields, tags, model.scene.output.fields_from_s, after_s))
     return writers, Checkpointer(out, IterationInterval(every["checkpoint"]), resumed)

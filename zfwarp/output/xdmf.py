@@ -1,6 +1,7 @@
-"""fields.xmf: an XDMF description of fields.h5 that ParaView (its Xdmf3 and XDMF readers) and VisIt
-open directly, written with h5py and plain XML, so a run also where pyvista is not installed leaves
-a file ParaView opens while the run goes or after it stopped early.
+"""fields.xdmf: an XDMF description of fields.h5 that ParaView (its Xdmf3 and XDMF readers), VisIt
+and pyvista (``pyvista.read``, VTK's vtkXdmfReader) open directly, written with h5py and plain XML, so
+a run also where pyvista is not installed leaves a file ParaView opens while the run goes or after it
+stopped early. (Runs before this name wrote it as fields.xmf, which pyvista does not take.)
 
 Layout. fields.h5 keeps the solver's arrays as (s, nx, ny, nz) in C order, z varying fastest, and the
 velocity on the faces. An XDMF structured mesh is read with its last index varying fastest along
@@ -9,42 +10,85 @@ overlay), and faces are not cells. Each snapshot therefore also gets, in the gro
 the velocity averaged to the cell centres and the pressure transposed to (nz, ny, nx) (x fastest),
 one dataset per snapshot so a reader loads only the instant it shows (an XDMF HyperSlab of the
 (s, ...) datasets makes the Xdmf3 reader load every snapshot). This about doubles fields.h5.
+
+The structure is one Mixed topology: a two-point polyline per link, then a quad per cell of each
+leaflet layer's (j, k) grid (``structure.model.leaflet_quads``), in the order of the .vtp files, its
+cells and point data written once, its points per snapshot.
 """
 
 from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from zfwarp.output.vtk import cell_centred_velocity
+from zfwarp.structure.model import StructureModel, leaflet_quads
 
 GROUP = "xdmf"
 NUMBER_TYPES = {"f": "Float", "i": "Int", "u": "UInt"}  # numpy kind -> XDMF NumberType (UInt8: "UChar")
+XDMF_POLYLINE, XDMF_QUADRILATERAL = 2, 5  # XDMF's cell type numbers in a Mixed topology
 
 
 def _snapshot_name(index: int) -> str:
     return f"{GROUP}/{index:05d}"
 
 
-class XdmfFields:
-    """The x-fastest copies in ``h5`` (the open fields.h5) and ``xmf`` describing them: ``add`` per
-    snapshot, before the snapshot's own arrays are appended (whose flush then covers both), and
-    ``write`` after. ``solid`` (nx, ny, nz) bool, the cells outside the lumen, and ``links`` (m, 2),
-    the structure's links, are written once; a reopened file (a resumed run) drops the copies of
-    snapshots it no longer holds."""
+@dataclass
+class StructureCells:
+    """The structure's cells, as the .vtp has them: ``links`` (m, 2) as lines, then ``quads`` (q, 4);
+    ``point_data`` (n,) and ``cell_data`` (m + q,) arrays by name."""
 
-    def __init__(self, h5, xmf: Path, grid, solid: np.ndarray | None = None, links: np.ndarray | None = None):
-        self.h5, self.xmf, self.grid = h5, Path(xmf), grid
+    links: np.ndarray
+    quads: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int64))
+    point_data: dict = field(default_factory=dict)
+    cell_data: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, structure) -> "StructureCells":
+        """A valve's StructureModel: links and leaflet quads, point data ``layer`` (0-based, -1 tube)
+        and ``kind`` (0 leaflet, 1 tube), cell data ``direction`` (the link's, -1 a quad); any other
+        structure (a LagrangianBody): its links alone."""
+        if not isinstance(structure, StructureModel):
+            return cls(np.asarray(structure.link_ends))
+        quads = leaflet_quads(structure)
+        return cls(structure.link_ends, quads,
+                   {"layer": structure.point_layer, "kind": structure.point_kind},
+                   {"direction": np.concatenate([structure.link_direction, np.full(len(quads), -1)])})
+
+    def mixed_topology(self) -> np.ndarray:
+        """XDMF's Mixed connectivity: per link ``2, 2, a, b`` (polyline of two points), per quad
+        ``5, a, b, c, d``."""
+        lines = np.hstack([np.full((len(self.links), 2), [XDMF_POLYLINE, 2]), self.links])
+        quads = np.hstack([np.full((len(self.quads), 1), XDMF_QUADRILATERAL), self.quads])
+        return np.concatenate([lines.ravel(), quads.ravel()]).astype(np.int64)
+
+
+class XdmfFields:
+    """The x-fastest copies in ``h5`` (the open fields.h5) and ``xdmf`` describing them: ``add`` per
+    snapshot, before the snapshot's own arrays are appended (whose flush then covers both), and
+    ``write`` after. ``solid`` (nx, ny, nz) bool, the cells outside the lumen, and ``structure``
+    (StructureCells) are written once; a reopened file (a resumed run) drops the copies of
+    snapshots it no longer holds, and the fields.xmf an older version wrote beside it."""
+
+    def __init__(self, h5, xdmf: Path, grid, solid: np.ndarray | None = None,
+                 structure: StructureCells | None = None):
+        self.h5, self.xdmf, self.grid = h5, Path(xdmf), grid
         group = h5.require_group(GROUP)
         for name in [n for n in group if n.isdigit() and int(n) >= h5["t_s"].shape[0]]:
             del group[name]
         if solid is not None and "solid_cells" not in group:
             group.create_dataset("solid_cells", data=np.ascontiguousarray(solid.T, dtype=np.uint8))
-        if links is not None and "links" not in group:
-            group.create_dataset("links", data=np.asarray(links, dtype=np.int64))
+        if structure is not None and "structure_cells" not in group:
+            group.create_dataset("structure_cells", data=structure.mixed_topology())
+            group.attrs["structure_cell_count"] = len(structure.links) + len(structure.quads)
+            for kind, arrays in (("point", structure.point_data), ("cell", structure.cell_data)):
+                for name, values in arrays.items():
+                    group.create_dataset(f"{kind}_{name}", data=np.asarray(values, dtype=np.int32))
+        self.xdmf.with_suffix(".xmf").unlink(missing_ok=True)
         self.write()
 
     def add(self, index: int, u, v, w, p, points_cm=None) -> None:
@@ -56,15 +100,16 @@ class XdmfFields:
             group.create_dataset("points_cm", data=np.asarray(points_cm, dtype=np.float32))
 
     def write(self) -> None:
-        """Rewrite the .xmf over every snapshot that has its copies (atomically, as the .pvd)."""
+        """Rewrite the .xdmf over every snapshot that has its copies (atomically, as the .pvd)."""
         h5, name = self.h5, Path(self.h5.filename).name
         times = h5["t_s"][()]
         snapshots = [s for s in range(len(times)) if _snapshot_name(s) in h5]
         root = ET.Element("Xdmf", Version="3.0")
         domain = ET.SubElement(root, "Domain")
         fluid = ET.SubElement(domain, "Grid", Name="fluid", GridType="Collection", CollectionType="Temporal")
+        shared = h5[GROUP]
         structure = (ET.SubElement(domain, "Grid", Name="structure", GridType="Collection", CollectionType="Temporal")
-                     if f"{GROUP}/links" in h5 else None)
+                     if "structure_cells" in shared else None)
         # XDMF lists dimensions, origin and spacing slowest axis first: (z, y, x) for the x-fastest copies
         nx, ny, nz = self.grid.shape
         origin = " ".join(repr(float(c)) for c in self.grid.origin_cm[::-1])
@@ -77,19 +122,21 @@ class XdmfFields:
             _xml_item(geometry, "Spacing", " ".join([repr(float(self.grid.h_cm))] * 3))
             _attribute(grid, "velocity_cm_s", "Vector", group["velocity_cm_s"], name)
             _attribute(grid, "pressure_dyn_cm2", "Scalar", group["pressure_dyn_cm2"], name)
-            if f"{GROUP}/solid_cells" in h5:
-                _attribute(grid, "solid", "Scalar", h5[f"{GROUP}/solid_cells"], name)
+            if "solid_cells" in shared:
+                _attribute(grid, "solid", "Scalar", shared["solid_cells"], name)
             if structure is not None and "points_cm" in group:
-                links, points = h5[f"{GROUP}/links"], group["points_cm"]
-                lines = _uniform_grid(structure, f"structure_{s:05d}", times[s])
-                topology = ET.SubElement(lines, "Topology", TopologyType="Polyline", NodesPerElement="2",
-                                         NumberOfElements=str(links.shape[0]))
-                _hdf_item(topology, links, name)
-                _hdf_item(ET.SubElement(lines, "Geometry", GeometryType="XYZ"), points, name)
-        tmp = self.xmf.with_name(self.xmf.name + ".tmp")
+                cells = _uniform_grid(structure, f"structure_{s:05d}", times[s])
+                topology = ET.SubElement(cells, "Topology", TopologyType="Mixed",
+                                         NumberOfElements=str(int(shared.attrs["structure_cell_count"])))
+                _hdf_item(topology, shared["structure_cells"], name)
+                _hdf_item(ET.SubElement(cells, "Geometry", GeometryType="XYZ"), group["points_cm"], name)
+                for data_name in sorted(n for n in shared if n.startswith(("point_", "cell_"))):
+                    kind, _, label = data_name.partition("_")
+                    _attribute(cells, label, "Scalar", shared[data_name], name, "Node" if kind == "point" else "Cell")
+        tmp = self.xdmf.with_name(self.xdmf.name + ".tmp")
         ET.indent(root)
         ET.ElementTree(root).write(tmp, xml_declaration=True, encoding="utf-8")
-        os.replace(tmp, self.xmf)
+        os.replace(tmp, self.xdmf)
 
 
 def _uniform_grid(collection, name: str, time_s: float):
@@ -113,5 +160,5 @@ def _hdf_item(parent, dataset, file_name: str) -> None:
     item.text = f"{file_name}:{dataset.name}"
 
 
-def _attribute(grid, name: str, kind: str, dataset, file_name: str) -> None:
-    _hdf_item(ET.SubElement(grid, "Attribute", Name=name, AttributeType=kind, Center="Cell"), dataset, file_name)
+def _attribute(grid, name: str, kind: str, dataset, file_name: str, center: str = "Cell") -> None:
+    _hdf_item(ET.SubElement(grid, "Attribute", Name=name, AttributeType=kind, Center=center), dataset, file_name)
