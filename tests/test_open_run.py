@@ -10,6 +10,7 @@ the default scene, 0.32 s, so 30 steps are a small part of it (about 3 s on the 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 from types import SimpleNamespace
@@ -210,7 +211,7 @@ def test_open_run_gives_the_summary_the_series_the_fields_and_the_meshes_of_a_sn
         zfwarp.open_run(run.parent)
     with pytest.raises(ConfigError, match="not a directory"):
         zfwarp.open_run(run / "summary.json")
-    real = __import__("importlib").util.find_spec
-    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None if name == "xarray" else real(name, *a))
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "xarray" else real(name, *a))
     with pytest.raises(ModuleNotFoundError, match="^Run's timeseries.h5 needs xarray: pip install xarray$"):
         zfwarp.open_run(run).timeseries
