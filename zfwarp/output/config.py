@@ -19,7 +19,7 @@ class OutputConfig:
                                    "run's last step", ge=0.0)
     fields_from_s: float = option(0.0, doc="no fields.h5 snapshots before this time (s), to keep the file small",
                                   ge=0.0)
-    checkpoint_every_steps: int = option(0, doc="steps between checkpoints (checkpoint_<step>.h5, the whole state, "
+    checkpoint_every_steps: int = option(0, doc="steps between checkpoints (checkpoint_NNNNNNNNN.h5, the whole state, "
                                          "for --resume; one is also written at the end and on SIGINT/SIGTERM); "
                                          "0: 16 a cycle (or every 10000 steps without an [inlet] waveform)", ge=0)
     checkpoint_keep: int = option(3, doc="how many of the newest checkpoints are kept (a damaged newest one "
