@@ -199,9 +199,10 @@ def test_the_report_marks_each_paper_metric_by_the_waveforms_declaration(tmp_pat
     summary = json.loads((tmp_path / "summary.json").read_text())
     rows = summary["paper_comparison"]
     assert set(rows) == set(PAPER_VALUES) and summary["cycle"] == 2
-    assert rows["stroke_volume_nl"]["zfwarp"] == pytest.approx(summary["stroke_volume_nl"], rel=1e-12)
-    assert rows["stroke_volume_nl"]["relative_difference"] == pytest.approx(
-        summary["stroke_volume_nl"] / PAPER_VALUES["stroke_volume_nl"] - 1.0, rel=1e-12)
+    # the series' own exact values: the sine's peak is a sample (t = 1.25 T), its mean over a cycle 0
+    for key, exact in (("q_max_ul_s", 5.0), ("p_ao_max_mmhg", 1.7), ("p_ao_mean_mmhg", 1.2)):
+        assert rows[key]["zfwarp"] == pytest.approx(exact, rel=1e-12), key
+        assert rows[key]["relative_difference"] == pytest.approx(exact / PAPER_VALUES[key] - 1.0, rel=1e-12), key
     if marks is None:  # the declared two and the Reynolds number of the calibrated flow
         assert {k for k, r in rows.items() if r["basis"] == "calibrated"} == {"stroke_volume_nl", "q_max_ul_s",
                                                                               "re_max"}

@@ -1,9 +1,17 @@
-"""The constructed valve against the paper's and the authors' code's numbers.
+"""The constructed valve against the paper's and the authors' code's numbers, and against zfwarp's own.
 
 The authors' MATLAB code, run at N = 192, gives a free edge of 571.0 um, a height of 169.3 um and
 mean tangent moduli 4.52e6 / 4.02e4 dyn/cm^2; at N = 384: moduli 4.12e6 / 3.94e4 and stresses
-7.16e4 / 1.76e3. The paper prints 2.83e6 / 1.16e5, which that code does not reproduce.
+7.16e4 / 1.76e3. The paper prints 2.83e6 / 1.16e5, which that code does not reproduce. zfwarp
+meets the code at N = 192 to the digits it printed (free edge -0.02%, height +0.02%, moduli -0.02%
+and -0.10%) and at N = 384 radially (modulus -0.38%, stress -0.43%); circumferentially at N = 384 it
+is 7.4% and 7.6% above (4.43e6 and 7.70e4; docs/validation.md section 3). Each tolerance against
+those numbers is about 3 times the measured difference or the printed number's rounding, and every
+number is also held to zfwarp's own, stored when they were measured (tests/data/valve_reference.json).
 """
+
+import json
+from pathlib import Path
 
 import pytest
 
@@ -27,6 +35,15 @@ def loaded_numbers(n):
             "residual": record.final_residual}
 
 
+STORED = json.loads((Path(__file__).parent / "data" / "valve_reference.json").read_text())
+
+
+def assert_stored(numbers, n):
+    """The construction is deterministic host arithmetic (its final residual 1e-13): to 1e-6 of each number."""
+    for key, value in STORED[str(n)].items():
+        assert numbers[key] == pytest.approx(value, rel=1e-6), key
+
+
 @pytest.fixture(scope="module")
 def n192():
     return loaded_numbers(192)
@@ -34,23 +51,22 @@ def n192():
 
 def test_geometry_matches_the_paper_and_the_authors_code(n192):
     assert n192["residual"] < 1e-3
-    assert n192["free_edge_um"] == pytest.approx(571.0, rel=0.03)
-    assert n192["height_um"] == pytest.approx(169.0, rel=0.05)
-    assert n192["free_edge_um"] == pytest.approx(571.0, rel=0.005)    # authors' code, N = 192
-    assert n192["height_um"] == pytest.approx(169.3, rel=0.005)
+    assert n192["free_edge_um"] == pytest.approx(571.0, rel=5e-4)  # the paper's and the authors' code's
+    assert n192["height_um"] == pytest.approx(169.3, rel=5e-4)  # authors' code (the paper: 169, +0.19%)
+    assert n192["height_um"] == pytest.approx(169.0, rel=6e-3)
 
 
 def test_moduli_match_the_authors_code_at_192(n192):
-    assert n192["modulus_circ"] == pytest.approx(4.52e6, rel=0.10)
-    assert n192["modulus_radial"] == pytest.approx(4.02e4, rel=0.10)
+    assert n192["modulus_circ"] == pytest.approx(4.52e6, rel=2e-3)  # 4.52 is +-0.11% by its digits
+    assert n192["modulus_radial"] == pytest.approx(4.02e4, rel=3e-3)
+    assert_stored(n192, 192)
 
 
 def test_moduli_and_stresses_match_the_authors_code_at_384():
     numbers = loaded_numbers(384)
     assert numbers["residual"] < 1e-3
-    assert numbers["free_edge_um"] == pytest.approx(571.0, rel=0.03)
-    assert numbers["height_um"] == pytest.approx(169.0, rel=0.05)
-    assert numbers["modulus_circ"] == pytest.approx(4.12e6, rel=0.10)
-    assert numbers["modulus_radial"] == pytest.approx(3.94e4, rel=0.10)
-    assert numbers["stress_circ"] == pytest.approx(7.16e4, rel=0.10)
-    assert numbers["stress_radial"] == pytest.approx(1.76e3, rel=0.10)
+    assert numbers["free_edge_um"] == pytest.approx(571.0, rel=5e-3)  # -0.18%
+    assert numbers["height_um"] == pytest.approx(169.0, rel=1e-2)  # +0.28%
+    assert numbers["modulus_radial"] == pytest.approx(3.94e4, rel=1e-2)
+    assert numbers["stress_radial"] == pytest.approx(1.76e3, rel=1e-2)
+    assert_stored(numbers, 384)  # the circumferential ones among them, 7.4-7.6% above the authors' code
