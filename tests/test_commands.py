@@ -1,6 +1,7 @@
 """The command-line entry points, run as a user runs them."""
 
 import json
+import time
 from pathlib import Path
 
 import h5py
@@ -86,7 +87,9 @@ def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module
     scene.write_text(text.replace('parameters = "derived"',
                                   f'parameters = "derived"\nupdate_every_steps = {outlet_every_steps}'))
     path = tmp_path / "bench.json"
+    started = time.perf_counter()
     result = run_module("zfwarp.bench", "--only", "step", "--scene", str(scene), "--repeat", "2", "--json", str(path))
+    elapsed_s = time.perf_counter() - started
     assert result.returncode == 0, result.stderr
     table = json.loads(path.read_text())["rows"]
     notes, rows = {r["name"]: r["note"] for r in table}, {r["name"]: r["ms"] for r in table}
@@ -96,8 +99,14 @@ def test_bench_only_step_times_a_scenes_step_and_its_phases(tmp_path, run_module
     for step in ("fsi_step", "fsi_step_launched"):
         assert float(re.search(r"(\S+) CG iterations$", notes[step])[1]) >= 1.0, notes[step]
     # times are the bench's to report, not a test's to compare (two calls on a loaded 2-core machine
-    # put a whole step below its fluid phase once): each is a positive, finite number of ms
-    assert all(0 < ms < 1e4 for name, ms in rows.items() if name != "copy"), rows
+    # put a whole step below its fluid phase once). What must hold whatever the machine: each is
+    # positive; the timed calls (--repeat 2 of each row, after a warm-up) took less than the whole
+    # process, which times reported in us or a sum for a mean would not; and the copy's bandwidth is
+    # its bytes over its time
+    assert all(ms > 0 for ms in rows.values()), rows
+    assert 2 * sum(rows.values()) * 1e-3 < elapsed_s, (rows, elapsed_s)
+    copy = next(r for r in table if r["name"] == "copy")
+    assert copy["gb_s"] == pytest.approx(copy["bytes"] / (copy["ms"] * 1e-3) / 1e9, rel=1e-12)
     missing = run_module("zfwarp.bench", "--only", "step")
     assert missing.returncode == 2 and "--scene" in missing.stderr and "Traceback" not in missing.stderr
 
@@ -139,23 +148,39 @@ def test_the_duct_example_runs_and_approaches_the_exact_flux():
 
 
 def test_the_valve_example_runs_the_default_scene_through_the_api(tmp_path):
-    """examples/valve_small.py for 12 ms (1,500 steps): its callback prints at 10 ms, and the run's
-    time series reaches the stop time with the valve's flow forward in early systole."""
+    """examples/valve_small.py for 12 ms (1,500 steps): its callback prints at 10 ms; the run's inlet
+    pressure is the scene's waveform at every sample, what enters the chamber leaves it, and the
+    valve's flow and the aortic pressure are the stored run's (tests/data/valve_small_12ms.json)."""
     import subprocess
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parent.parent / "examples" / "valve_small.py"
-    result = subprocess.run([sys.executable, str(script), str(tmp_path / "run"), "0.012"], capture_output=True,
-                            text=True, timeout=300, cwd=tmp_path)
+    from zfwarp.config.scene import load_scene
+    from zfwarp.config.units import dyn_cm2_to_mmhg
+
+    root = Path(__file__).resolve().parent.parent
+    result = subprocess.run([sys.executable, str(root / "examples" / "valve_small.py"), str(tmp_path / "run"), "0.012"],
+                            capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     printed = [line for line in result.stdout.splitlines() if line.startswith("t =")]
     assert len(printed) == 1 and "10.0 ms" in printed[0]
     assert any(line.startswith("largest valve flow") for line in result.stdout.splitlines())  # read by open_run
     with h5py.File(tmp_path / "run" / "timeseries.h5") as f:
-        assert f["t_s"][-1] == pytest.approx(0.012, abs=1e-5)
-        assert f["q_valve_ml_s"][-1] > 0 and f.attrs["cycle_s"] == pytest.approx(0.32)
-
+        got = {k: f[k][:] for k in ("t_s", "p_v_mmhg", "p_ao_mmhg", "q_inlet_ml_s", "q_outlet_ml_s", "q_valve_ml_s")}
+        scene_hash = f.attrs["scene_hash"]
+    stored = json.loads((Path(__file__).parent / "data" / "valve_small_12ms.json").read_text())
+    assert scene_hash == stored["scene_hash"], "configs/zebrafish_small.toml changed: remake the stored run"
+    np.testing.assert_allclose(got["t_s"], stored["t_s"], rtol=1e-12)
+    scene = load_scene(root / "configs" / "zebrafish_small.toml")
+    wave = scene.inlet.build(scene.origin)
+    np.testing.assert_allclose(got["p_v_mmhg"], [dyn_cm2_to_mmhg(wave.pressure_dyn_cm2(t)) for t in got["t_s"]],
+                               rtol=1e-12)
+    # incompressible: the inlet's flux is the outlet's to the scene's CG tolerance (rtol 1e-4, float32: 1.4e-4)
+    q_scale = np.abs(got["q_inlet_ml_s"]).max()
+    assert np.abs(got["q_inlet_ml_s"] - got["q_outlet_ml_s"]).max() < 5e-4 * q_scale
+    # the same run as stored, to 0.2% of each series' largest value (float32 rounding is far below)
+    for key in ("q_valve_ml_s", "p_ao_mmhg"):
+        np.testing.assert_allclose(got[key], stored[key], rtol=0, atol=2e-3 * np.abs(stored[key]).max(), err_msg=key)
 
 IB_SCENE = """
 name = "valve_box"
@@ -186,8 +211,9 @@ model_file = "MODEL"
 
 
 def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
-    """The valve model (N = 48, no tube) from build_valve in a 20 um box: the coupled step runs,
-    the leaflets move a little, and flow goes through the open valve."""
+    """The valve model (N = 48, no tube) from build_valve in a 20 um box: the coupled step runs, and
+    the leaflets' largest displacement and the flow through the open valve after 30 steps are the
+    stored run's (tests/data/valve_box_30_steps.json)."""
     import dataclasses
     from pathlib import Path
 
@@ -203,8 +229,9 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["structure_points"] == 1458 and summary["delta"] == "IB_5"
-    assert 0.0 < summary["max_point_displacement_um"] < 5.0
-    assert summary["q_outlet_ul_s"] > 0.0
+    stored = json.loads((Path(__file__).parent / "data" / "valve_box_30_steps.json").read_text())
+    for key in ("max_point_displacement_um", "q_outlet_ul_s"):  # float64 moves them by 7e-5 and 2e-6
+        assert summary[key] == pytest.approx(stored[key], rel=1e-3), key
 
     # a speed bound below what the flow reaches stops the coupled run: exit 3, points kept
     fragile = tmp_path / "fragile.toml"
