@@ -3,6 +3,12 @@
     python -m zfwarp.verify [--device cpu|cuda] [--precision float64,float32] [--only NAME,...]
                             [--quick] [--json FILE]
 
+Each row is one check: its error against the exact answer, its tolerance and the error it gave
+when the tolerance was set (zfwarp/verification/registry.py). A problem solved at several
+resolutions also has a row per fitted order: the least-squares slope of log error against log h,
+which must lie in a band about the expected order. ``--json`` writes the rows and, for each
+problem, its checks and fitted orders (resolutions, errors, tolerances, fitted and expected order).
+
 Exit code 0 when every row passed, 1 when one failed, 2 for bad arguments.
 """
 
@@ -25,21 +31,37 @@ def _parse(argv):
                         help="auto (CUDA where present, else the CPU), cpu, cuda or cuda:N")
     parser.add_argument("--precision", default="float64,float32", help="comma-separated list (default both)")
     parser.add_argument("--only", default="", help="comma-separated problem names (default all)")
-    parser.add_argument("--quick", action="store_true", help="smallest sizes only (what the tests run)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the smallest sizes, three a fitted order (what the tests run)")
     parser.add_argument("--json", type=Path, help="also write the rows to this JSON file")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     return parser.parse_args(argv)
 
 
 def format_table(rows) -> str:
-    head = f"{'problem':<18} {'device':<8} {'precision':<9} {'resolution':<11} {'error':>10} {'tolerance':>10} " \
-           f"{'order':>6}  result"
+    head = f"{'problem':<20} {'device':<8} {'precision':<9} {'check':<32} {'error':>10} {'tolerance':>9} " \
+           f"{'measured':>9} {'order':>6}  result"
     lines = [head, "-" * len(head)]
     for r in rows:
-        order = "" if r.order is None else f"{r.order:.2f}"
-        lines.append(f"{r.name:<18} {r.device:<8} {r.precision:<9} {r.resolution:<11} {r.error:>10.3e} "
-                     f"{r.tolerance:>10.1e} {order:>6}  {'pass' if r.passed else 'FAIL'}  {r.note}")
+        order = "" if r.order is None else f"{r.order:.3f}"
+        measured = "" if r.measured is None else f"{r.measured:.2e}"
+        lines.append(f"{r.name:<20} {r.device:<8} {r.precision:<9} {r.resolution:<32} {r.error:>10.3e} "
+                     f"{r.tolerance:>9.2e} {measured:>9} {order:>6}  {'pass' if r.passed else 'FAIL'}  {r.note}")
     return "\n".join(lines)
+
+
+def by_problem(rows) -> dict:
+    """Each problem's checks (error beside tolerance and the error measured when it was set) and its
+    fitted orders (resolutions, errors, tolerances, fitted and expected order)."""
+    report = {}
+    for r in rows:
+        entry = report.setdefault(r.name, {"checks": [], "studies": []})
+        entry["checks"].append({"precision": r.precision, "check": r.resolution, "error": r.error,
+                                "tolerance": r.tolerance, "measured": r.measured, "order": r.order,
+                                "passed": r.passed})
+        if r.study is not None:
+            entry["studies"].append({"precision": r.precision, **r.study, "passed": r.passed})
+    return report
 
 
 def main(argv=None) -> int:
@@ -74,7 +96,8 @@ def main(argv=None) -> int:
           f"({device_description(device)}, {time.perf_counter() - started:.0f} s)")
     if args.json:
         report = {"zfwarp": __version__, "device": device_description(device), "host": platform.node(),
-                  "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "rows": [r.as_json() for r in rows]}
+                  "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "quick": args.quick,
+                  "problems": by_problem(rows), "rows": [r.as_json() for r in rows]}
         write_json(args.json, report)
     return 1 if failed else 0
 

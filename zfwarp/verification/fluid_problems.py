@@ -17,7 +17,8 @@ from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.verification import exact
-from zfwarp.verification.rows import Row, observed_order
+from zfwarp.verification.registry import bounds_of, judged
+from zfwarp.verification.rows import Row, convergence
 
 DUCT_WIDTH_CM = 0.01  # a 100 um square duct, the scale of the zebrafish outflow tract
 DUCT_CELLS_ALONG = 8
@@ -65,8 +66,8 @@ def _duct_pressure_drop_dyn_cm2() -> float:
 
 
 def duct_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
-    """Steady duct flow against the series solution; error 1% at 16 cells, second order."""
-    sizes = [8, 16] if quick else [8, 16, 32]
+    """Steady duct flow against the series solution: the relative L2 error of w, second order in h."""
+    sizes = [8, 12, 16] if quick else [8, 12, 16, 24, 32]
     nu = MU_POISE
     t_end = 0.6 * DUCT_WIDTH_CM ** 2 / nu  # slowest mode decayed by exp(-0.6 * 2 pi^2) = 7e-6
     errors = []
@@ -78,39 +79,42 @@ def duct_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
         w_exact = exact.duct_velocity(x, y, DUCT_WIDTH_CM / 2, DUCT_WIDTH_CM / 2, G, MU_POISE)
         w = solver.velocity_numpy()[2][:, :, grid.shape[2] // 2]
         errors.append(float(np.sqrt(np.sum((w - w_exact) ** 2) / np.sum(w_exact ** 2))))
-    rows = []
-    for n, err, order in zip(sizes, errors, observed_order(errors, sizes)):
-        tol = 0.01 * (16 / n) ** 2  # 1% at 16 cells across, scaled at second order
-        passed = err <= tol and (order is None or order >= 1.8)
-        rows.append(Row("duct_poiseuille", device, precision, f"{n}x{n}x{DUCT_CELLS_ALONG}", err, tol, order, passed,
-                        "relative L2 of w; order >= 1.8 required"))
-    return rows
+    labels = [f"{n}x{n}x{DUCT_CELLS_ALONG}" for n in sizes]
+    return convergence("duct_poiseuille", device, precision, "relative L2 error of w", labels, sizes, errors,
+                       ["relative L2 of w against the series"] * len(sizes), bounds_of("duct_poiseuille", precision))
 
 
 def duct_startup(device: str, precision: str, quick: bool) -> list[Row]:
     """Flow rate of the duct started from rest, at two times, against the eigen-series.
 
     At t = 0.05 and 0.1 W^2/nu the flow is at about 60% and 85% of its steady value. The time step
-    is 0.3 of the viscous limit so that the first-order time error stays well below the spatial one.
+    is 0.3 of the viscous limit, so dt ~ h^2 and the first-order time error converges with the
+    spatial one: second order in h, each time a study of its own.
     """
-    n = 16 if quick else 32
+    sizes = [8, 12, 16] if quick else [8, 12, 16, 24, 32]
     nu = MU_POISE
-    times = [0.05 * DUCT_WIDTH_CM ** 2 / nu, 0.1 * DUCT_WIDTH_CM ** 2 / nu]
-    scene = duct_scene(n, precision, times[-1])
-    solver = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
-    grid = solver.grid
-    G = _duct_pressure_drop_dyn_cm2() / (grid.shape[2] * grid.h_cm)
+    fractions = (0.05, 0.1)
+    errors = {f: [] for f in fractions}
+    for n in sizes:
+        scene = duct_scene(n, precision, fractions[-1] * DUCT_WIDTH_CM ** 2 / nu)
+        solver = FluidSolver.from_scene(scene, device, command="zfwarp.verify")
+        grid = solver.grid
+        G = _duct_pressure_drop_dyn_cm2() / (grid.shape[2] * grid.h_cm)
+        for f in fractions:
+            dt, steps = _dt_for(f * DUCT_WIDTH_CM ** 2 / nu - solver.state.time_s, grid.h_cm, nu, fraction=0.3)
+            for _ in range(steps):
+                solver.step(dt, _duct_pressure_drop_dyn_cm2(), 0.0)
+            q = solver.flux_z(grid.shape[2] // 2)
+            q_exact = float(exact.duct_startup_flow_rate(solver.state.time_s, DUCT_WIDTH_CM / 2, DUCT_WIDTH_CM / 2,
+                                                         G, MU_POISE, nu)[0])
+            errors[f].append(abs(q - q_exact) / q_exact)
     rows = []
-    for t in times:
-        dt, steps = _dt_for(t - solver.state.time_s, grid.h_cm, nu, fraction=0.3)
-        for _ in range(steps):
-            solver.step(dt, _duct_pressure_drop_dyn_cm2(), 0.0)
-        q = solver.flux_z(grid.shape[2] // 2)
-        q_exact = float(exact.duct_startup_flow_rate(solver.state.time_s, DUCT_WIDTH_CM / 2, DUCT_WIDTH_CM / 2,
-                                                     G, MU_POISE, nu)[0])
-        err = abs(q - q_exact) / q_exact
-        rows.append(Row("duct_startup", device, precision, f"{n}x{n}x{DUCT_CELLS_ALONG}", err, 0.02, None,
-                        err <= 0.02, f"Q at t = {solver.state.time_s:.3e} s ({t * nu / DUCT_WIDTH_CM ** 2:g} W^2/nu)"))
+    for f in fractions:
+        tag = f"t = {f:g} W^2/nu"
+        labels = [f"{n}x{n}x{DUCT_CELLS_ALONG} {tag}" for n in sizes]
+        rows += convergence("duct_startup", device, precision, f"relative error of Q at {tag}", labels, sizes,
+                            errors[f], [f"Q at t = {f * DUCT_WIDTH_CM ** 2 / nu:.3e} s ({tag})"] * len(sizes),
+                            bounds_of("duct_startup", precision), tag)
     return rows
 
 
@@ -158,19 +162,13 @@ def fluid_time_order(device: str, precision: str, quick: bool) -> list[Row]:
                 w_euler += dt * (nu * (lap @ w_euler) + g)
             recurrence = float(np.abs(w - w_euler).max() / np.abs(w_euler).max())
     res = f"{n}x{n}x{DUCT_CELLS_ALONG}"
-    tol = TIGHT_RTOL[precision] * 1e3  # the CG's rtol and rounding, accumulated over the steps
-    rows = [Row("fluid_time_order", device, precision, f"{res} scheme", recurrence, tol, None, recurrence <= tol,
-                f"w after {steps0} steps against w += dt (nu L_h w + G/rho) in scipy: forward Euler on L_h")]
-    band = (0.85, 1.3)
-    for halvings, (err, order) in enumerate(zip(errors, observed_order(errors, [2 ** k for k in range(3)]))):
-        dt = dt0 / 2 ** halvings
-        tol = 8.0 * nu * dt / DUCT_WIDTH_CM ** 2  # first order in dt; measured 6.5 nu dt / W^2 on 8 and 16 cells
-        passed = err <= tol and (order is None or (band[0] <= order <= band[1] and err < errors[halvings - 1]))
-        rows.append(Row("fluid_time_order", device, precision, f"{res} dt/{2 ** halvings}", err, tol, order, passed,
-                        f"max |w - w_semi-discrete| / max w at t = {t_end:.3e} s, dt = {dt:.3e} s "
-                        f"({steps0 * 2 ** halvings} steps); forward Euler: order 1 expected, "
-                        f"{band[0]} to {band[1]} required"))
-    return rows
+    rows = [judged("fluid_time_order", device, precision, f"{res} scheme", recurrence,
+                   f"w after {steps0} steps against w += dt (nu L_h w + G/rho) in scipy: forward Euler on L_h")]
+    labels = [f"{res} dt/{2 ** k}" for k in range(3)]
+    notes = [f"max |w - w_semi-discrete| / max w at t = {t_end:.3e} s, dt = {dt0 / 2 ** k:.3e} s "
+             f"({steps0 * 2 ** k} steps)" for k in range(3)]
+    return rows + convergence("fluid_time_order", device, precision, "time error (forward Euler: order 1)", labels,
+                              [2 ** k for k in range(3)], errors, notes, bounds_of("fluid_time_order", precision), res)
 
 
 def reference_pressure_matrix(shape, lumen_lo: np.ndarray, lumen_hi: np.ndarray) -> sp.csr_matrix:
@@ -228,13 +226,13 @@ def poisson(device: str, precision: str, quick: bool) -> list[Row]:
     disc = lumen_mask(grid, LumenConfig(shape="disc", radius_cm=4.0e-3))
     full = np.ones(grid.shape[:2], bool)
     none = np.zeros(grid.shape[:2], bool)
-    tol = 1e-8 if precision == "float64" else 1e-4
     rows = []
     for preconditioner in ("jacobi", "multigrid"):
-        for label, lo, hi in (("disc inlet, full outlet", disc, full), ("closed box (singular)", none, none)):
+        for label, lo, hi in (("disc inlet", disc, full), ("closed box", none, none)):
             err, its = _poisson_case(device, precision, lo, hi, grid, seed=len(rows) % 2, preconditioner=preconditioner)
-            rows.append(Row("poisson", device, precision, "10x12x14", err, tol, None, err <= tol,
-                            f"{label}, {preconditioner}: {its} CG iterations, rtol {TIGHT_RTOL[precision]:g}"))
+            rows.append(judged("poisson", device, precision, f"10x12x14 {label}, {preconditioner}", err,
+                               f"{'full outlet' if lo is disc else 'singular'}: {its} CG iterations, "
+                               f"rtol {TIGHT_RTOL[precision]:g}"))
     return rows
 
 
@@ -270,9 +268,8 @@ def divergence(device: str, precision: str, quick: bool) -> list[Row]:
         solver.step(scene.time.dt_s, mmhg_to_dyn_cm2(0.5), 0.0)
         u_max = max(np.abs(q).max() for q in solver.velocity_numpy())
         worst = max(worst, float(np.abs(solver.divergence_numpy()).max() * solver.grid.h_cm / u_max))
-    tol = 1e-8 if precision == "float64" else 1e-4
-    return [Row("divergence", device, precision, "12x12x16", worst, tol, None, worst <= tol,
-                "disc lumens, damping outside, random forcing; worst step")]
+    return [judged("divergence", device, precision, "12x12x16", worst,
+                   "disc lumens, damping outside, random forcing; worst step")]
 
 
 def damping(device: str, precision: str, quick: bool) -> list[Row]:
@@ -300,9 +297,7 @@ def damping(device: str, precision: str, quick: bool) -> list[Row]:
     w_exact = force / kappa * (1.0 - (1.0 + c) ** -steps)
     u, v, w = solver.velocity_numpy()
     err = float(max(np.abs(w - w_exact).max(), np.abs(u).max(), np.abs(v).max()) / w_exact)
-    tol = 1e-12 if precision == "float64" else 1e-5
-    return [Row("damping", device, precision, f"{n}x{n}x{n}", err, tol, None, err <= tol,
-                f"{steps} steps, kappa = {c} rho/dt")]
+    return [judged("damping", device, precision, f"{n}x{n}x{n}", err, f"{steps} steps, kappa = {c} rho/dt")]
 
 
 def cpu_gpu_agreement(device: str, precision: str, quick: bool) -> list[Row]:
@@ -314,8 +309,8 @@ def cpu_gpu_agreement(device: str, precision: str, quick: bool) -> list[Row]:
     w_cpu = run_scene(scene, "cpu", steps).velocity_numpy()[2]
     w_gpu = run_scene(scene, "cuda", steps).velocity_numpy()[2]
     err = float(np.abs(w_gpu - w_cpu).max() / np.abs(w_cpu).max())
-    return [Row("cpu_gpu_agreement", "cpu+cuda", "float64", "16x16x8", err, 1e-6, None, err <= 1e-6,
-                f"duct, {steps} steps, max |w_gpu - w_cpu| / max |w_cpu|")]
+    return [judged("cpu_gpu_agreement", "cpu+cuda", "float64", "16x16x8", err,
+                   f"duct, {steps} steps, max |w_gpu - w_cpu| / max |w_cpu|")]
 
 
 def _manufactured(grid: Grid, amplitude: float, rho: float, mu: float):
@@ -354,7 +349,7 @@ def _manufactured(grid: Grid, amplitude: float, rho: float, mu: float):
 def manufactured_flow(device: str, precision: str, quick: bool) -> list[Row]:
     """Steady 3-D flow at Re = 10 in a closed box with a manufactured body force: advection,
     viscosity and projection together converge at second order to the exact velocity."""
-    sizes = [8, 16] if quick else [8, 16, 32]
+    sizes = [8, 12, 16] if quick else [8, 12, 16, 24, 32]
     L = 0.01
     reynolds = 10.0
     speed = reynolds * MU_POISE / L
@@ -382,10 +377,6 @@ def manufactured_flow(device: str, precision: str, quick: bool) -> list[Row]:
         num = sum(np.sum((q - e) ** 2) for q, (e, _) in zip(solver.velocity_numpy(), exact_fields))
         den = sum(np.sum(e ** 2) for e, _ in exact_fields)
         errors.append(float(np.sqrt(num / den)))
-    rows = []
-    for n, err, order in zip(sizes, errors, observed_order(errors, sizes)):
-        tol = 0.06 * (8 / n) ** 2  # about 15% above the second-order error curve; order is the real test
-        passed = err <= tol and (order is None or order >= 1.8)
-        rows.append(Row("manufactured_flow", device, precision, f"{n}^3", err, tol, order, passed,
-                        "Re 10 closed box; relative L2 of u; order >= 1.8 required"))
-    return rows
+    return convergence("manufactured_flow", device, precision, "relative L2 error of u", [f"{n}^3" for n in sizes],
+                       sizes, errors, ["Re 10 closed box; relative L2 of u"] * len(sizes),
+                       bounds_of("manufactured_flow", precision))

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
+import scipy.optimize
 import warp as wp
 
 from zfwarp.config.device import real_types
@@ -19,7 +21,8 @@ from zfwarp.structure.body import IBStructure, LagrangianBody
 from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.timestepping.integrator import IBIntegrator
 from zfwarp.timestepping.stability import StabilityMonitor
-from zfwarp.verification.rows import Row, observed_order
+from zfwarp.verification.registry import bound, bounds_of, judged
+from zfwarp.verification.rows import Row, convergence
 
 # The discrete conditions each kernel satisfies exactly (r = x - j summed over the integers j).
 # IB_5's second moment is its K; its sum of squares is a constant whose value is reported.
@@ -39,7 +42,7 @@ def phi_values(kernel: str, r: np.ndarray, device: str) -> np.ndarray:
 
 
 def delta_moments(device: str, precision: str, quick: bool) -> list[Row]:
-    """Each kernel's discrete moment conditions at 1000 random offsets, to 1e-12."""
+    """Each kernel's discrete moment conditions at 1000 random offsets, to a few units of rounding."""
     rows = []
     offsets = np.random.default_rng(3).random(1000)
     r = offsets[:, None] - np.arange(-4, 5)[None, :]
@@ -56,8 +59,7 @@ def delta_moments(device: str, precision: str, quick: bool) -> list[Row]:
             notes.append(f"{name} = {target:.12g}" if expected is None else name)
         negative = float(min(phi.min(), 0.0))
         worst = max(worst, -negative)
-        rows.append(Row("delta_moments", device, "float64", kernel, worst, 1e-12, None, worst <= 1e-12,
-                        "; ".join(notes) + "; phi >= 0"))
+        rows.append(judged("delta_moments", device, "float64", kernel, worst, "; ".join(notes) + "; phi >= 0"))
     return rows
 
 
@@ -88,10 +90,8 @@ def ib_adjoint(device: str, precision: str, quick: bool) -> list[Row]:
         coupling.interpolate(x, u, U)
         lhs = sum(float(np.sum(fa.numpy().astype(np.float64) * ua)) for fa, ua in zip(f, u_np)) * grid.h_cm ** 3
         rhs = float(np.sum(forces * U.numpy().astype(np.float64)))
-        err = abs(lhs - rhs) / abs(rhs)
-        tol = 1e-12 if precision == "float64" else 1e-5
-        rows.append(Row("ib_adjoint", device, precision, kernel, err, tol, None, err <= tol,
-                        "200 random points, some within the support of a wall"))
+        rows.append(judged("ib_adjoint", device, precision, kernel, abs(lhs - rhs) / abs(rhs),
+                           "200 random points, some within the support of a wall"))
     return rows
 
 
@@ -100,7 +100,7 @@ def ib_interp_order(device: str, precision: str, quick: bool) -> list[Row]:
     first-moment conditions, so the error is the second moment's: O(h^2))."""
     real, np_real = real_types(precision)
     vec = wp.vec3d if precision == "float64" else wp.vec3f
-    sizes = [8, 16, 32]
+    sizes = [16, 32, 64] if quick else [16, 32, 64, 128]
     L = 1.0e-2
     k = 2.0 * np.pi / L
     rng = np.random.default_rng(5)
@@ -120,10 +120,9 @@ def ib_interp_order(device: str, precision: str, quick: bool) -> list[Row]:
             U = wp.zeros(len(points), dtype=vec, device=device)
             coupling.interpolate(wp.array(points.astype(np_real), dtype=vec, device=device), fields, U)
             errors.append(float(np.abs(U.numpy() - exact).max()))
-        order = observed_order(errors, sizes)[-1]
-        rows.append(Row("ib_interp_order", device, precision, f"{kernel} 8,16,32", errors[-1], 0.05, order,
-                        errors[-1] <= 0.05 and order >= 1.8,
-                        f"max error of sin-cos-cos at 100 points; errors {', '.join(f'{e:.2e}' for e in errors)}"))
+        rows += convergence("ib_interp_order", device, precision, f"{kernel}: max error of sin-cos-cos at 100 points",
+                            [f"{kernel} {n}^3" for n in sizes], sizes, errors, [""] * len(sizes),
+                            bounds_of("ib_interp_order", precision), kernel)
     return rows
 
 
@@ -155,15 +154,20 @@ def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(points), np.array(faces)
 
 
+def icosphere_level(radius_cm: float, spacing_cm: float) -> int:
+    """The fewest subdivisions of the icosahedron that bring its edges to ``spacing_cm`` or less."""
+    level = 0
+    while 1.1 * radius_cm * 4.0 / (2 ** level * 3.8) > spacing_cm:  # icosahedron edge ~1.05 R
+        level += 1
+    return level
+
+
 def sphere_membrane(centre, radius_cm: float, spacing_cm: float, sigma_dyn_cm: float):
     """A closed spherical membrane: linear springs of rest length 1e-3 of an edge (nearly uniform
     tension) along the edges of an icosphere with edges at most ``spacing_cm``, the tension set so
     that the membrane's isotropic tension (sum of T L over twice the area) is ``sigma_dyn_cm``.
     Returns (body, triangles)."""
-    level = 0
-    while 1.1 * radius_cm * 4.0 / (2 ** level * 3.8) > spacing_cm:  # icosahedron edge ~1.05 R
-        level += 1
-    unit, tri = icosphere(level)
+    unit, tri = icosphere(icosphere_level(radius_cm, spacing_cm))
     edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
     points = np.asarray(centre) + radius_cm * unit
     length = np.linalg.norm(points[edges[:, 1]] - points[edges[:, 0]], axis=1)
@@ -201,9 +205,10 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
     """A pressurized spherical membrane at rest in a closed box. At equilibrium the virial of the
     membrane forces balances the pressure exactly, 3 V dp = sum over links of T L (any closed
     shape, any mesh), so dp_exact follows from the final configuration; for a sphere of uniform
-    tension sigma it is Laplace's 2 sigma / R. The measured jump (mean p inside minus outside,
-    3 cells away from the membrane) must match within 5% on the finest grid, and the enclosed
-    volume drift by less than 0.5% over the run."""
+    tension sigma it is Laplace's 2 sigma / R. Two rows a grid: the measured jump (mean p inside
+    minus outside, 3 cells away from the membrane) against dp_exact, and the enclosed volume's
+    drift over the run. Neither is a power law in h (the jump's error is 1e-3 at 16 cells and a few
+    1e-4 above), so each grid has its own tolerance and no order is fitted."""
     sizes = [16, 24] if quick else [16, 32, 48]
     width = 1.0e-2
     radius = 0.3 * width
@@ -229,38 +234,91 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
         c = [fluid.grid.cell_centres(a) - centre[a] for a in range(3)]
         rr = np.sqrt(c[0][:, None, None] ** 2 + c[1][None, :, None] ** 2 + c[2][None, None, :] ** 2)
         dp = p[rr < radius - 3 * h].mean() - p[rr > radius + 3 * h].mean()
-        drift = abs(volume / volume0 - 1.0)
-        err = float(abs(dp / dp_exact - 1.0))
-        rows.append(Row("membrane_laplace", device, precision, f"{n}^3, {len(x)} points", err, 0.05, None,
-                        drift <= 0.005 and err <= 0.05,
-                        f"dp {dp:.5g} vs virial {dp_exact:.5g} (Laplace 2 sigma/R {2 * SIGMA_DYN_CM / radius:.5g}) "
-                        f"dyn/cm^2; volume drift {drift:.1e} (<= 5e-3) over {steps} steps"))
+        res = f"{n}^3, {len(x)} points"
+        rows.append(judged("membrane_laplace", device, precision, f"{res} pressure jump", abs(dp / dp_exact - 1.0),
+                           f"dp {dp:.5g} vs virial {dp_exact:.5g} (Laplace 2 sigma/R {2 * SIGMA_DYN_CM / radius:.5g}) "
+                           "dyn/cm^2"))
+        rows.append(judged("membrane_laplace", device, precision, f"{res} volume drift", abs(volume / volume0 - 1.0),
+                           f"|V / V0 - 1| after {steps} steps of {dt:.3g} s"))
     return rows
+
+
+def volume_gradient(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """d enclosed_volume / d points."""
+    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    grad = np.zeros_like(points)
+    for corner, term in zip(tri.T, (np.cross(b, c), np.cross(c, a), np.cross(a, b))):
+        np.add.at(grad, corner, term / 6.0)
+    return grad
+
+
+@lru_cache(maxsize=None)
+def network_equilibrium(level: int) -> np.ndarray:
+    """The equilibrium of sphere_membrane's spring network (radius 1, icosphere level ``level``) at
+    its icosphere's enclosed volume, centred on the origin (host, scipy; read-only).
+
+    The network's elastic energy is minimized over shapes scaled to that volume (the pressure is
+    the constraint's multiplier), with L-BFGS from the icosphere. The shape does not depend on the
+    tension, and at another volume it scales by the cube root of the volume ratio (the springs' rest
+    lengths are 1e-3 of the links: the mean radius scales so to 4e-11 at 5e-4 of volume)."""
+    body, tri = sphere_membrane(np.zeros(3), 1.0, 1.5 * 1.1 * 4.0 / (2 ** level * 3.8), 1.0)
+    ends, rest = body.link_ends, body.link_rest_length_cm
+    stiffness = body.link_kappa_dyn / rest
+    start = body.points_cm
+    volume = enclosed_volume(start, tri)
+
+    def scaled(flat):
+        z = flat.reshape(-1, 3)
+        z = z - z.mean(axis=0)
+        return z, (volume / enclosed_volume(z, tri)) ** (1.0 / 3.0)
+
+    def energy(flat):
+        z, scale = scaled(flat)
+        d = scale * (z[ends[:, 1]] - z[ends[:, 0]])
+        length = np.linalg.norm(d, axis=1)
+        pull = (stiffness * (length - rest) / length)[:, None] * d
+        grad_x = np.zeros_like(z)
+        np.add.at(grad_x, ends[:, 1], pull)
+        np.add.at(grad_x, ends[:, 0], -pull)
+        d_scale = -scale / (3.0 * enclosed_volume(z, tri)) * volume_gradient(z, tri)
+        grad_z = scale * grad_x + np.sum(grad_x * z) * d_scale
+        return 0.5 * np.sum(stiffness * (length - rest) ** 2), (grad_z - grad_z.mean(axis=0)).ravel()
+
+    e0 = energy(start.ravel())[0]
+    result = scipy.optimize.minimize(lambda f: tuple(v / e0 for v in energy(f)), start.ravel(), jac=True,
+                                     method="L-BFGS-B", options={"maxiter": 5000, "gtol": 1e-13, "ftol": 1e-16})
+    z, scale = scaled(result.x)
+    x = scale * z
+    x.setflags(write=False)
+    return x
 
 
 def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
     """The membrane of membrane_laplace released from an ellipsoid (stretched 1.3 times along x at
-    the same volume) in a closed box of fluid at rest, IB_4. The fluid is incompressible, so the
-    enclosed volume V0 stays and the membrane relaxes to its sphere of that volume: vertices at
-    R (V0 / V_sphere)^(1/3), with V_sphere the triangulated sphere's own volume (the stretch keeps
-    a polyhedron's volume, so this is R; the smooth sphere's (3 V0 / 4 pi)^(1/3) is 0.07% less at
-    2562 points, 0.02% at 10242). Two rows a grid: the largest relative volume change over the
-    run, and the final mean distance of the points from their centroid against that radius.
+    the same volume) in a closed box of fluid at rest, IB_4, run for 32 relaxation times
+    mu R / sigma: the shape overshoots (aspect ratio down to 0.95 to 0.97) and creeps back.
 
-    The run lasts 32 relaxation times mu R / sigma: the shape overshoots (aspect ratio down to
-    0.95 to 0.97) and creeps back, to within 1% of round at 16 cells, 0.3% at 20 and 0.2% at 24 (quick:
-    16 and 20 cells, the same 2562 points). Tolerances:
-    an IB membrane that carries a pressure jump leaks, because the interpolated velocity is not
-    divergence-free; IB_4 keeps that to a few 1e-4 of V0 over such a run, so 1% on the volume.
-    The radius moves by a third of the volume change plus what is left of the shape, so 0.5%,
-    with the points' spread about their mean radius below 1% and the aspect ratio within 2% of 1.
-    The orders are reported, not required: the leak shrinks slowly and unevenly with h (docs/ib.md)."""
-    sizes = [16, 20] if quick else [16, 24, 32]
+    The reference is the spring network's own equilibrium (``network_equilibrium``), not the sphere:
+    its points lie 0.13% apart in radius and their mean distance is 1.69e-4 (2562 points) to 1.75e-4
+    (10242) below the icosphere's radius at the same volume, at any h. Against the sphere of the
+    enclosed volume that offset was half of the radius error and it did not shrink with h. Three
+    rows a grid:
+    - volume: the largest |V / V0 - 1| over the run. The points move with the interpolated
+      velocity, whose divergence is not zero, so a membrane carrying a pressure jump leaks: after
+      the first oscillation at 1.4e-3 to 1.6e-3 of V0 a millisecond from 12 to 24 cells and 1.1e-3
+      at 32, the same at dt / 4 and with 4 times the points (docs/ib.md).
+    - radius: the final mean distance of the points from their centroid against the equilibrium's
+      at the final volume: the relaxed membrane is the network's equilibrium, leak aside.
+    - shape: |aspect ratio - 1| at the end (the equilibrium's is 1): what is left of the
+      relaxation, which is slower on coarser grids.
+    None of the three is a power law in h, so each grid has its own tolerance and no order is
+    fitted."""
+    sizes = [12, 16, 20] if quick else [12, 16, 20, 24, 32]
     width = 1.0e-2
     radius = 0.3 * width
     stretch = np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
     t_end = 32.0 * MU_POISE * radius / SIGMA_DYN_CM
-    results = []
+    rows = []
     for n in sizes:
         h = width / n
         dt = t_end / int(np.ceil(t_end / (0.9 * h * h / (6 * MU_POISE))))
@@ -270,7 +328,6 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
         volume_sphere = enclosed_volume(body.points_cm, tri)
         body.points_cm = centre + (body.points_cm - centre) * stretch
         volume0 = enclosed_volume(body.points_cm, tri)
-        radius_exact = radius * (volume0 / volume_sphere) ** (1.0 / 3.0)
         integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_4", device))
         steps = int(round(t_end / dt))
         volume_change = 0.0
@@ -278,23 +335,24 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
             integrator.step(dt, 0.0, 0.0)
             x = integrator.positions_numpy()
             volume_change = max(volume_change, abs(enclosed_volume(x, tri) / volume0 - 1.0))
+        volume_end = enclosed_volume(x, tri)
+        equilibrium = np.linalg.norm(network_equilibrium(icosphere_level(radius, 0.5 * h)), axis=1)
+        mean_ratio, spread_eq = equilibrium.mean(), equilibrium.std() / equilibrium.mean()
+        radius_eq = mean_ratio * radius * (volume_end / volume_sphere) ** (1.0 / 3.0)
         distance = np.linalg.norm(x - x.mean(axis=0), axis=1)
         extent = x.max(axis=0) - x.min(axis=0)
-        results.append((n, len(x), steps, volume_change, abs(distance.mean() / radius_exact - 1.0),
-                        distance.std() / distance.mean(), extent[0] / min(extent[1], extent[2])))
-    volume_orders = observed_order([r[3] for r in results], sizes)
-    radius_orders = observed_order([r[4] for r in results], sizes)
-    rows = []
-    for (n, points, steps, volume_change, radius_error, spread, aspect), v_order, r_order in zip(
-            results, volume_orders, radius_orders):
-        res = f"{n}^3, {points} points"
-        shape = f"aspect ratio {aspect:.4f}, spread {spread:.1e}; {steps} steps to {t_end:.2e} s"
-        rows.append(Row("membrane_relaxation", device, precision, res, volume_change, 0.01, v_order,
-                        volume_change <= 0.01, f"max |V / V0 - 1| over the run; {shape}"))
-        rows.append(Row("membrane_relaxation", device, precision, res, radius_error, 0.005, r_order,
-                        radius_error <= 0.005 and spread <= 0.01 and abs(aspect - 1.0) <= 0.02,
-                        f"|mean radius / {radius_exact * 1e4:.2f} um - 1| at the end; {shape} "
-                        "(spread <= 1e-2, aspect within 2%)"))
+        aspect = extent[0] / min(extent[1], extent[2])
+        res = f"{n}^3, {len(x)} points"
+        rows.append(judged("membrane_relaxation", device, precision, f"{res} volume", volume_change,
+                           f"max |V / V0 - 1| over {steps} steps to {t_end:.2e} s; at the end "
+                           f"{volume_end / volume0 - 1:.2e}"))
+        rows.append(judged("membrane_relaxation", device, precision, f"{res} radius",
+                           abs(distance.mean() / radius_eq - 1.0),
+                           f"mean radius {distance.mean() * 1e4:.4f} um against the network's equilibrium at the final "
+                           f"volume {radius_eq * 1e4:.4f} um ({mean_ratio - 1:.3e} of the icosphere's); spread "
+                           f"{distance.std() / distance.mean():.2e} (equilibrium {spread_eq:.2e})"))
+        rows.append(judged("membrane_relaxation", device, precision, f"{res} shape", abs(aspect - 1.0),
+                           f"aspect ratio {aspect:.5f} at the end"))
     return rows
 
 
@@ -316,15 +374,14 @@ def target_tube(grid: Grid, radius_cm: float, stiffness_dyn_cm: float, spacing_f
 def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     """A rigid tube of target points in a box, driven by a pressure difference between disc lumens
     of the tube's radius: the flux approaches Hagen-Poiseuille pi R^4 dP / (8 mu L) as h shrinks.
-    Reported: the error and the effective radius R_eff = (8 mu L Q / (pi dP))^(1/4) at three
-    resolutions. The IB wall has a width of about a cell, so R - R_eff is O(h): the tolerance is the
-    flux error of R_eff = R - 1.5 h, and the observed order of R - R_eff must be at least 0.8 (with
-    a refinement ratio of 1.5, a 3% change of (R - R_eff)/h moves the estimate by 0.07)."""
-    sizes = [6, 8] if quick else [6, 8, 12]   # tube radius in cells
+    The IB wall has a width of about a cell, so the effective radius R_eff = (8 mu L Q / (pi dP))^(1/4)
+    is R - c h with c near 0.6: the checked error is (R - R_eff) / R, first order in h (the flux
+    error, 1 - (R_eff / R)^4, is in each row's note)."""
+    sizes = [5, 6, 8] if quick else [5, 6, 8, 10, 12]  # tube radius in cells
     radius = 5.0e-3
     mu = 0.04
     dp = 10.0
-    errors, rows = [], []
+    errors, notes = [], []
     for cells_per_radius in sizes:
         h = radius / cells_per_radius
         n = 2 * cells_per_radius + 8
@@ -351,16 +408,11 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
         q = fluid.flux_z(nz // 2)
         q_exact = np.pi * radius ** 4 * dp / (8 * mu * length)
         r_eff = (8 * mu * length * q / (np.pi * dp)) ** 0.25
-        errors.append(radius - r_eff)
-        rows.append([cells_per_radius, abs(q / q_exact - 1.0), r_eff, h, q, q_exact])
-    out = []
-    for (cells, err, r_eff, h, q, q_exact), order in zip(rows, observed_order(errors, sizes)):
-        tol = 1.0 - (1.0 - 1.5 / cells) ** 4
-        passed = err <= tol and (order is None or order >= 0.8)
-        out.append(Row("ib_tube_poiseuille", device, precision, f"R = {cells} h", err, tol, order, passed,
-                       f"Q {q:.4g} vs Hagen-Poiseuille {q_exact:.4g} cm^3/s; R_eff = R - {(radius - r_eff) / h:.2f} h; "
-                       "order of R - R_eff >= 0.8"))
-    return out
+        errors.append((radius - r_eff) / radius)
+        notes.append(f"Q {q:.4g} vs Hagen-Poiseuille {q_exact:.4g} cm^3/s (flux error {1 - q / q_exact:.3f}); "
+                     f"R_eff = R - {(radius - r_eff) / h:.3f} h")
+    return convergence("ib_tube_poiseuille", device, precision, "(R - R_eff) / R", [f"R = {c} h" for c in sizes],
+                       sizes, errors, notes, bounds_of("ib_tube_poiseuille", precision))
 
 
 def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, precision: str,
@@ -391,13 +443,23 @@ def _stiff_sphere_run(n: int, dt: float, sigma: float, steps: int, device: str, 
     return True
 
 
+# The stable dt each bisection found when the registry's tolerances were set (CPU, float64 and
+# float32 alike): no closed form gives the constant of dt_max ~ sqrt(rho h^3 / sigma), so the limit
+# is checked against the one measured, to within a step of the bisection.
+RECORDED_STABLE_DT_S = {"12^3, 5 halvings": 1.8790e-6, "16^3, 5 halvings": 1.2205e-6,
+                        "16^3, 7 halvings": 1.2205e-6, "24^3, 7 halvings": 6.4937e-7,
+                        "16^3, 7 halvings, euler": 1.2205e-6}
+
+
 def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
-    """The largest stable dt of a stiff pressurized membrane (sigma = 2000 dyn/cm), found by
-    bisection at two grid spacings; every unstable run must be stopped by the monitor itself.
-    The row's error is the bisection's relative bracket width; the order is the scaling exponent
-    of dt_max with h (explicit IB with a membrane of fixed tension: about 1.5, from
-    dt ~ sqrt(rho h^3 / sigma))."""
+    """The largest stable dt of a stiff pressurized membrane (sigma = 2000 dyn/cm), found by a
+    geometric bisection between 1e-2 and 1 times the viscous limit at two grid spacings; every
+    unstable run must be stopped by the monitor itself. A row a grid: the stable dt against the one
+    recorded (``RECORDED_STABLE_DT_S``), which it may miss by one step of the bisection (15% after 5
+    halvings, 3.7% after 7); and the scaling exponent of dt_max with h, expected 1.5 (explicit IB
+    with a membrane of fixed tension: dt ~ sqrt(rho h^3 / sigma))."""
     sizes = [12, 16] if quick else [16, 24]
+    halvings = 5 if quick else 7
     sigma = 2000.0
 
     def bisect(n: int, scheme: str):
@@ -405,7 +467,7 @@ def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
         lo, hi = 1e-2 * viscous, viscous
         if _stiff_sphere_run(n, hi, sigma, 200, device, precision, scheme):
             return hi, hi
-        for _ in range(5 if quick else 7):
+        for _ in range(halvings):
             mid = math.sqrt(lo * hi)
             if _stiff_sphere_run(n, mid, sigma, 200, device, precision, scheme):
                 lo = mid
@@ -413,20 +475,22 @@ def stability_limit(device: str, precision: str, quick: bool) -> list[Row]:
                 hi = mid
         return lo, hi
 
+    def row(check: str, lo: float, hi: float, note: str) -> Row:
+        return judged("stability_limit", device, precision, check, abs(lo / RECORDED_STABLE_DT_S[check] - 1.0),
+                      f"stable dt {lo:.4g} s, unstable {hi:.4g} s, recorded {RECORDED_STABLE_DT_S[check]:.4g} s; "
+                      f"{note}")
+
     limits = [bisect(n, "midpoint") for n in sizes]
-    hs = [1.0e-2 / n for n in sizes]
-    scaling = math.log(limits[0][0] / limits[1][0]) / math.log(hs[0] / hs[1])
-    rows = []
-    for n, (lo, hi) in zip(sizes, limits):
-        width = hi / lo - 1.0
-        last = n == sizes[-1]
-        rows.append(Row("stability_limit", device, precision, f"{n}^3", width, 0.5, scaling if last else None,
-                        width <= 0.5 and lo < hi and (not last or 1.0 <= scaling <= 2.5),
-                        f"stable dt {lo:.3g} s, unstable {hi:.3g} s (viscous limit {(1e-2 / n) ** 2 / 0.24:.3g} s); "
-                        f"dt_max ~ h^{scaling:.2f} (1 to 2.5 required)"))
+    rows = [row(f"{n}^3, {halvings} halvings", lo, hi, f"viscous limit {(1e-2 / n) ** 2 / 0.24:.3g} s")
+            for n, (lo, hi) in zip(sizes, limits)]
+    scaling = math.log(limits[0][0] / limits[1][0]) / math.log(sizes[1] / sizes[0])
+    band = bound("stability_limit", f"{sizes[0]},{sizes[1]} exponent", precision)
+    rows.append(Row("stability_limit", device, precision, f"{sizes[0]},{sizes[1]} exponent",
+                    abs(scaling - band.expected), band.within, scaling, abs(scaling - band.expected) <= band.within,
+                    f"dt_max ~ h^{scaling:.2f}; expected {band.expected:g} +- {band.within:g}",
+                    abs(band.measured - band.expected)))
     if not quick:  # the same membrane with forward Euler, for comparison with the midpoint rule
         lo, hi = bisect(sizes[0], "euler")
-        rows.append(Row("stability_limit", device, precision, f"{sizes[0]}^3 euler", hi / lo - 1.0, 0.5, None,
-                        hi / lo - 1.0 <= 0.5 and lo < hi,
-                        f"forward Euler: stable dt {lo:.3g} s, unstable {hi:.3g} s (midpoint: {limits[0][0]:.3g} s)"))
+        rows.append(row(f"{sizes[0]}^3, {halvings} halvings, euler", lo, hi,
+                        f"forward Euler (midpoint: {limits[0][0]:.4g} s)"))
     return rows
