@@ -22,8 +22,20 @@ def test_simulate_duct_scene_writes_results_and_refuses_to_overwrite(tmp_path, r
         q_in, q_out = f["q_inlet_ml_s"][:], f["q_outlet_ml_s"][:]
     # incompressible: what enters leaves, at every sample, to the scene's CG tolerance (rtol 1e-8)
     np.testing.assert_allclose(q_in, q_out, rtol=1e-6)
-    # after 200 of 1072 steps the duct is still accelerating towards the exact steady flow
-    assert 0.5 < summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] < 1.0
+    # after 200 of 1072 steps the duct is still accelerating: its flux against the exact start-up
+    # series is 1.62% high at 16 cells across (the spatial error and the time step's, both second
+    # order in h at this dt; docs/fluid.md)
+    from zfwarp.config.scene import load_scene
+    from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
+    from zfwarp.verification.exact import duct_startup_flow_rate
+
+    scene = load_scene(CONFIGS / "duct.toml")
+    half_width_cm = scene.grid.cells[0] * scene.grid.h_cm / 2
+    gradient = mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg) / (scene.grid.cells[2] * scene.grid.h_cm)
+    nu = scene.fluid.viscosity_poise / scene.fluid.density_g_cm3
+    q_exact_ul_s = duct_startup_flow_rate(summary["time_s"], half_width_cm, half_width_cm, gradient,
+                                          scene.fluid.viscosity_poise, nu)[0] / ML_PER_UL
+    assert 0.0 < summary["q_outlet_ul_s"] / q_exact_ul_s - 1.0 < 0.019
     again = run_module("zfwarp.simulate", "--out", str(out), "--steps", "5", "--no-progress")
     assert again.returncode == 2 and "--overwrite" in again.stderr and "Traceback" not in again.stderr
     assert json.loads((out / "summary.json").read_text())["steps"] == 200
