@@ -17,7 +17,7 @@ wp.config.log_level = wp.LOG_WARNING
 
 REAL_TYPES = (wp.float32, wp.float64)
 #: the argument names that hold 3-vectors (points, forces, velocities at points) in point kernels
-POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position")
+POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position", "curvature")
 
 
 def _concrete(annotation, scalar):

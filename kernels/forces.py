@@ -1,7 +1,8 @@
 """Elastic forces on the Lagrangian points, and the points' update.
 
 Links pull along themselves, equal and opposite on their two ends, by the laws of ``laws.py``;
-targets pull their point toward a fixed position, F = k (X_target - X).
+targets pull their point toward a fixed position, F = k (X_target - X); beams (IBAMR's) bend a
+point against its two neighbours.
 """
 
 from typing import Any
@@ -9,7 +10,7 @@ from typing import Any
 import warp as wp
 
 from ._overloads import declare_point_overloads
-from .laws import LAW_EXPONENTIAL
+from .laws import LAW_EXPONENTIAL, LAW_SPRING
 
 
 @wp.kernel
@@ -26,6 +27,7 @@ def link_forces(
 
     LAW_EXPONENTIAL: T = kappa (exp(eta (L/R - 1)) - 1) for L > R, else 0.
     LAW_LINEAR:      T = kappa (L/R - 1).
+    LAW_SPRING:      T = kappa (L - R) (R may be 0: the strain above is then not used).
     """
     e = wp.tid()
     a = ends[e][0]
@@ -39,6 +41,8 @@ def link_forces(
         tension = type(length)(0.0)
         if strain > type(length)(0.0):
             tension = kappa[e] * (wp.exp(eta[e] * strain) - one)
+    if law[e] == LAW_SPRING:
+        tension = kappa[e] * (length - rest_length[e])
     if length > type(length)(0.0):
         f = d * (tension / length)
         wp.atomic_add(forces, a, f)
@@ -60,9 +64,29 @@ def target_forces(
 
 
 @wp.kernel
+def beam_forces(
+    points: wp.array(dtype=Any),
+    beams: wp.array(dtype=wp.vec3i),
+    rigidity: wp.array(dtype=Any),
+    curvature: wp.array(dtype=Any),
+    forces: wp.array(dtype=Any),
+):
+    """IBAMR's beam on each (previous, centre, next) triple of points: with
+    D = X_next + X_previous - 2 X_centre - C (C the rest curvature), the centre gets 2 K D and each
+    neighbour -K D, the forces of the energy K |D|^2 / 2; one thread per beam."""
+    b = wp.tid()
+    centre = beams[b][1]
+    k = rigidity[b]
+    d = (points[beams[b][2]] + points[beams[b][0]] - points[centre] * type(k)(2.0) - curvature[b]) * k
+    wp.atomic_add(forces, centre, d * type(k)(2.0))
+    wp.atomic_sub(forces, beams[b][0], d)
+    wp.atomic_sub(forces, beams[b][2], d)
+
+
+@wp.kernel
 def axpy_points(x: wp.array(dtype=Any), y: wp.array(dtype=Any), a: Any, out: wp.array(dtype=Any)):
     """out = x + a y for arrays of 3-vectors (point updates)."""
     i = wp.tid()
     out[i] = x[i] + y[i] * a
 
-declare_point_overloads(link_forces, target_forces, axpy_points)
+declare_point_overloads(link_forces, target_forces, beam_forces, axpy_points)

@@ -13,16 +13,18 @@ from zfwarp.config.errors import ConfigError
 from zfwarp.config.scene import load_scene
 from zfwarp.output.ibamr import read_ibamr, write_ibamr
 from zfwarp.structure.body import LagrangianBody
-from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR
+from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR, LAW_SPRING
 from zfwarp.timestepping import scene_structure
 
 
 def _tension(body, x):
-    """The link laws of docs/ib.md in numpy: tension (dyn) of every link at positions x."""
+    """The link laws of kernels/laws.py in numpy: tension (dyn) of every link at positions x."""
     length = np.linalg.norm(x[body.link_ends[:, 1]] - x[body.link_ends[:, 0]], axis=1)
     strain = length / body.link_rest_length_cm - 1.0
     exponential = body.link_kappa_dyn * np.expm1(body.link_eta * np.maximum(strain, 0.0))
-    return np.where(body.link_law == LAW_LINEAR, body.link_kappa_dyn * strain, exponential)
+    return np.select([body.link_law == LAW_LINEAR, body.link_law == LAW_SPRING],
+                     [body.link_kappa_dyn * strain, body.link_kappa_dyn * (length - body.link_rest_length_cm)],
+                     exponential)
 
 
 def _ring(n=12):
@@ -42,9 +44,12 @@ def test_a_structure_round_trips_through_ibamrs_files(tmp_path):
     back = read_ibamr(tmp_path, "ring")
     np.testing.assert_array_equal(back.points_cm, body.points_cm)
     np.testing.assert_array_equal(back.link_ends, body.link_ends)
-    np.testing.assert_array_equal(back.link_law, body.link_law)
+    # a linear link is IBAMR's default spring, read back as zfwarp's spring law with kappa / R
+    linear = body.link_law == LAW_LINEAR
+    np.testing.assert_array_equal(back.link_law, np.where(linear, LAW_SPRING, body.link_law))
     np.testing.assert_array_equal(back.link_rest_length_cm, body.link_rest_length_cm)
-    np.testing.assert_allclose(back.link_kappa_dyn, body.link_kappa_dyn, rtol=1e-15)  # linear: (k / R) R
+    np.testing.assert_allclose(back.link_kappa_dyn, np.where(linear, body.link_kappa_dyn / body.link_rest_length_cm,
+                                                             body.link_kappa_dyn), rtol=1e-15)
     np.testing.assert_array_equal(back.link_eta, body.link_eta)
     np.testing.assert_array_equal(back.target_point, body.target_point)
     np.testing.assert_array_equal(back.target_stiffness_dyn_cm, body.target_stiffness_dyn_cm)

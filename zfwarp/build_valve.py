@@ -49,7 +49,8 @@ def _check_out(path: Path, overwrite: bool) -> None:
 def write_outputs(built, directory: Path, pictures: bool) -> dict:
     """All files of a build into ``directory``; returns the time each writer took. Without pyvista
     (a GPU machine may lack it) the VTK files are left out: the model file is what a run reads."""
-    from zfwarp.structure.model import KIND_TUBE, save_h5, write_vtp
+    from zfwarp.structure.leaflets import KIND_TUBE
+    from zfwarp.structure.model import save_h5, write_vtp
     times = {}
     start = time.perf_counter()
     model, mesh = built.model, built.mesh

@@ -4,8 +4,9 @@
     zfwarp export-ibamr model.h5 --out ibamr --name valve        # a structure model file
     zfwarp export-ibamr zebrafish_small                          # a scene: its structure is built first
 
-Writes OUT/NAME.vertex, NAME.spring and NAME.target (default OUT: ibamr, NAME: structure); the
-formats and the spring functions are in docs/ib.md. Existing files are replaced only with
+Writes OUT/NAME.vertex, NAME.spring, NAME.target and NAME.beam, each where the structure has
+entries for it (default OUT: ibamr, NAME: structure); the formats and the spring functions are in
+docs/structures.md; ``zfwarp import-ibamr`` reads them back. Existing files are replaced only with
 --overwrite. Exit codes: 0 done, 2 bad input.
 """
 
@@ -43,7 +44,8 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default="structure", help="the files' base name (default structure)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing files")
     args = parser.parse_args(argv)
-    existing = [p for p in (args.out / f"{args.name}.{k}" for k in ("vertex", "spring", "target")) if p.exists()]
+    existing = [p for p in (args.out / f"{args.name}.{k}" for k in ("vertex", "spring", "target", "beam"))
+                if p.exists()]
     if existing and not args.overwrite:
         raise ConfigError(f"{existing[0]}: exists (pass --overwrite to replace it)")
     paths = write_ibamr(_structure(args.source), args.out, args.name)

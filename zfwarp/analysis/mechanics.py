@@ -6,7 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from zfwarp.analysis.cycle import AnalysisError
-from zfwarp.structure.model import DIRECTION_CIRC, DIRECTION_CROSS_LAYER, DIRECTION_RADIAL, leaflet_layer_grid
+from zfwarp.structure.leaflets import (
+    DIRECTION_CIRC,
+    DIRECTION_CROSS_LAYER,
+    DIRECTION_RADIAL,
+    leaflet_layer_grid,
+    require_valve,
+)
 from zfwarp.valve.constitutive import StressEstimate
 
 MECHANICS_MEAN_KEYS = ("stretch_circ_mean", "stretch_radial_mean", "stress_circ_mean", "stress_radial_mean",
@@ -102,6 +108,7 @@ def leaflet_mechanics(model, positions_cm: np.ndarray, layer: int = 0, thickness
     width (the mean of the widths at the fibre's ends); NaN on other links. Per point: (N, K) arrays,
     NaN where no fibre of the direction meets the point (the builder's estimator has 0 there).
     """
+    require_valve(model, "the leaflet mechanics")
     x = np.asarray(positions_cm, dtype=float)
     try:
         grid = leaflet_layer_grid(model, layer)

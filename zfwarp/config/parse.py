@@ -182,6 +182,6 @@ def as_dict(obj) -> dict:
 
 
 def config_hash(obj) -> str:
-    """A short, stable hash of a parsed configuration (defaults filled in)."""
-    text = json.dumps(as_dict(obj), sort_keys=True)
+    """A short, stable hash of a parsed configuration (defaults filled in), or of its ``as_dict``."""
+    text = json.dumps(obj if isinstance(obj, dict) else as_dict(obj), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from zfwarp.boundary.config import InletConfig, OutletConfig
-from zfwarp.config.parse import ConfigError, config_hash, option, parse_section, read_toml, shipped_dir
+from zfwarp.config.parse import ConfigError, as_dict, config_hash, option, parse_section, read_toml, shipped_dir
 from zfwarp.coupling.config import IBConfig
 from zfwarp.fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
 from zfwarp.fluid.grid import GridConfig
 from zfwarp.output.config import OutputConfig
+from zfwarp.structure.config import StructureConfig
 from zfwarp.timestepping.config import StabilityConfig
 from zfwarp.valve.config import TubeConfig, ValveConfig
 
@@ -41,6 +42,8 @@ class Scene:
     output: OutputConfig = option(default_factory=OutputConfig, doc="[output] time series, snapshots, pictures")
     stability: StabilityConfig = option(default_factory=StabilityConfig, doc="[stability] when a run is stopped")
     ib: IBConfig | None = option(None, doc="[ib] an immersed structure model")
+    structure: StructureConfig | None = option(None, doc="[structure] the builder of the immersed structure "
+                                               "(without it: [ib] model_file, else the valve of [valve] and [tube])")
     valve: ValveConfig | None = option(None, doc="[valve] design-based elasticity of the valve (zfwarp.valve)")
     tube: TubeConfig | None = option(None, doc="[tube] the Lagrangian test chamber around the valve")
 
@@ -62,8 +65,12 @@ class Scene:
 
     @property
     def hash(self) -> str:
-        """Hash of the physics and numerics (the file's path is left out)."""
-        return config_hash(dataclasses.replace(self, source=""))
+        """Hash of the physics and numerics (the file's path is left out; so is [structure] where a
+        scene has none, so that scenes written before the block keep their hashes)."""
+        table = as_dict(dataclasses.replace(self, source=""))
+        if table["structure"] is None:
+            del table["structure"]
+        return config_hash(table)
 
 
 def shipped_scenes() -> list[str]:
@@ -83,20 +90,25 @@ def scene_path(scene: str | Path) -> Path:
     return shipped
 
 
-# the keys that name input files, resolved against the scene file's folder (``config.input_path``)
-INPUT_FILE_KEYS = (("inlet", "waveform_file"), ("ib", "model_file"))
+# the keys that name input files (by their blocks' path), resolved against the scene file's folder
+# (``config.input_path``); an IBAMR stem names the files STEM.vertex, ...
+INPUT_FILE_KEYS = (("inlet", "waveform_file"), ("ib", "model_file"), ("structure", "file", "model_file"),
+                   ("structure", "ibamr", "stem"))
 
 
 def scene_table(path: str | Path) -> dict:
     """A scene file's TOML table with its input files beside it made absolute, for a scene derived
     from it and written elsewhere (a sweep's or study's point)."""
     table = read_toml(Path(path))
-    for block, key in INPUT_FILE_KEYS:
-        value = table.get(block, {}).get(key) if isinstance(table.get(block), dict) else None
+    for *blocks, key in INPUT_FILE_KEYS:
+        block = table
+        for name in blocks:
+            block = block.get(name) if isinstance(block, dict) else None
+        value = block.get(key) if isinstance(block, dict) else None
         if isinstance(value, str) and not Path(value).is_absolute():
             beside = Path(path).resolve().parent / value
-            if beside.exists():
-                table[block][key] = str(beside)
+            if beside.exists() or beside.with_name(beside.name + ".vertex").is_file():
+                block[key] = str(beside)
     return table
 
 

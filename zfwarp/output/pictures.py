@@ -196,10 +196,12 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
         report["metrics_error"] = f"no cycle metrics: {err}"
     scene = str(attrs.get("scene", run_dir.name))
     vtk_dir = run_dir / "vtk"
-    if not ((vtk_dir / "fluid.pvd").is_file() and (vtk_dir / "structure.pvd").is_file()):
+    no_leaflets = not_a_valve_reason(run_dir)
+    if no_leaflets or not ((vtk_dir / "fluid.pvd").is_file() and (vtk_dir / "structure.pvd").is_file()):
         waveforms_png(out / "waveforms.png", series, metrics, scene)
         report["written"]["waveforms.png"] = "matplotlib"
-        report["skipped"].update({name: no_snapshots_reason(run_dir, series) for name in (*PICTURES_3D, "movie")})
+        reason = no_leaflets or no_snapshots_reason(run_dir, series)
+        report["skipped"].update({name: reason for name in (*PICTURES_3D, "movie")})
         return _with_index(out, report)
 
     fluid, structure = read_pvd(vtk_dir / "fluid.pvd"), read_pvd(vtk_dir / "structure.pvd")
@@ -236,6 +238,23 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
     else:
         report["skipped"]["movie"] = "--no-movie"
     return _with_index(out, report)
+
+
+def not_a_valve_reason(run_dir: Path) -> str | None:
+    """Why the leaflet pictures cannot be drawn where a run's structure is not a valve (one line), or
+    None (a valve, or a run without a structure model)."""
+    from zfwarp.output.export import structure_model_of
+    from zfwarp.structure.leaflets import require_valve
+
+    try:
+        model = structure_model_of(run_dir)
+    except ConfigError:
+        return None  # no structure at all: no_snapshots_reason says what there is to draw
+    try:
+        require_valve(model, "the leaflet pictures")
+    except ConfigError as err:
+        return str(err)
+    return None
 
 
 def no_snapshots_reason(run_dir: Path, series: dict) -> str:

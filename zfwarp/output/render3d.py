@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from zfwarp.analysis.cycle import cycle_phase
-from zfwarp.structure.model import KIND_LEAFLET
+from zfwarp.structure.leaflets import KIND_LEAFLET
 
 VIEWS = {"side": ("side view, slice x = 0", {"view": (1, 0, 0), "slice_axis": 0, "cutaway": True}),
          "en_face": ("en face from the aorta, slice z = 0", {"view": (0, 0, 1), "up": (0, 1, 0), "slice_axis": 2}),

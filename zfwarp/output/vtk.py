@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from zfwarp.analysis.mechanics import leaflet_mechanics
-from zfwarp.structure.model import leaflet_quads
+from zfwarp.structure.leaflets import is_valve, leaflet_quads
 
 MECHANICS_POINT_FIELDS = ("stretch_circ", "stretch_radial", "stress_circ_dyn_cm2", "stress_radial_dyn_cm2",
                           "modulus_circ_dyn_cm2", "modulus_radial_dyn_cm2")
@@ -60,6 +60,10 @@ def structure_polydata(model, positions_cm: np.ndarray, layer: int = 0, thicknes
     """The structure's links as lines and the leaflet layers' (j, k) grids as quads (``leaflet_quads``:
     N (K - 1) a layer, j periodic) at the given positions (cm).
 
+    A structure that is not a valve (``structure.leaflets.is_valve``) is its links as lines, then its
+    ``arrays["triangles"]`` where it has them, with its numeric ``point_data`` as point data and its
+    links' ``link_data`` and tension_dyn as cell data (NaN on the triangles).
+
     Point data: layer, kind, jk (the leaflet grid indices, -1 elsewhere) and the leaflet mechanics of
     ``layer`` per grid point (NaN elsewhere and where undefined). Cell data per link: direction, tension_dyn,
     stretch (L / R), stress_dyn_cm2 and modulus_dyn_cm2 (NaN off the fibres of ``layer``), and per quad
@@ -67,6 +71,8 @@ def structure_polydata(model, positions_cm: np.ndarray, layer: int = 0, thicknes
     """
     import pyvista as pv
     x = np.asarray(positions_cm, dtype=float)
+    if not is_valve(model):
+        return _links_polydata(model, x)
     mech = leaflet_mechanics(model, x, layer=layer, thickness_cm=thickness_cm)
     lines = np.hstack([np.full((model.n_links, 1), 2), model.link_ends]).astype(np.int64).ravel()
     quads = leaflet_quads(model)
@@ -86,6 +92,24 @@ def structure_polydata(model, positions_cm: np.ndarray, layer: int = 0, thicknes
     mesh.cell_data["stretch"] = np.concatenate([mech["link_stretch"], no_quads])
     mesh.cell_data["stress_dyn_cm2"] = np.concatenate([mech["link_stress_dyn_cm2"], no_quads])
     mesh.cell_data["modulus_dyn_cm2"] = np.concatenate([mech["link_modulus_dyn_cm2"], no_quads])
+    return mesh
+
+
+def _links_polydata(model, x: np.ndarray):
+    import pyvista as pv
+    lines = np.hstack([np.full((model.n_links, 1), 2), model.link_ends]).astype(np.int64).ravel()
+    triangles = np.asarray(getattr(model, "arrays", {}).get("triangles", np.zeros((0, 3), np.int64)))
+    faces = np.hstack([np.full((len(triangles), 1), 3), triangles]).astype(np.int64).ravel()
+    mesh = pv.PolyData(x, lines=lines, faces=faces)
+    for name, values in getattr(model, "point_data", {}).items():
+        if np.asarray(values).dtype.kind in "biuf":
+            mesh.point_data[name] = np.asarray(values)
+    no_triangles = np.full(len(triangles), np.nan)
+    cells = {**{k: v for k, v in getattr(model, "link_data", {}).items() if np.asarray(v).ndim == 1},
+             "tension_dyn": model.link_tension(x)}
+    for name, values in cells.items():
+        if np.asarray(values).dtype.kind in "biuf":
+            mesh.cell_data[name] = np.concatenate([np.asarray(values, dtype=float), no_triangles])
     return mesh
 
 

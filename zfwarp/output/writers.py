@@ -17,7 +17,7 @@ from zfwarp.output.snapshots import SnapshotRecorder
 from zfwarp.output.summary import series_attrs
 from zfwarp.output.timeseries import TimeseriesWriter
 from zfwarp.output.xdmf import StructureCells, XdmfFields
-from zfwarp.structure.model import KIND_LEAFLET, leaflet_tissue_volume_cm3
+from zfwarp.structure.leaflets import KIND_LEAFLET, leaflet_tissue_volume_cm3
 from zfwarp.timestepping.callbacks import Writer
 from zfwarp.timestepping.schedules import IterationInterval, TimeInterval
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from zfwarp.output.vtk import cell_centred_velocity
-from zfwarp.structure.model import StructureModel, leaflet_quads
+from zfwarp.structure.leaflets import is_valve, leaflet_quads
 
 GROUP = "xdmf"
 NUMBER_TYPES = {"f": "Float", "i": "Int", "u": "UInt"}  # numpy kind -> XDMF NumberType (UInt8: "UChar")
@@ -49,10 +49,10 @@ class StructureCells:
 
     @classmethod
     def of(cls, structure) -> "StructureCells":
-        """A valve's StructureModel: links and leaflet quads, point data ``layer`` (0-based, -1 tube)
-        and ``kind`` (0 leaflet, 1 tube), cell data ``direction`` (the link's, -1 a quad); any other
-        structure (a LagrangianBody): its links alone."""
-        if not isinstance(structure, StructureModel):
+        """A valve (``structure.leaflets.is_valve``): links and leaflet quads, point data ``layer``
+        (0-based, -1 tube) and ``kind`` (0 leaflet, 1 tube), cell data ``direction`` (the link's, -1 a
+        quad); any other structure: its links alone."""
+        if not is_valve(structure):
             return cls(np.asarray(structure.link_ends))
         quads = leaflet_quads(structure)
         return cls(structure.link_ends, quads,

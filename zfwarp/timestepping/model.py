@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,18 +25,17 @@ import warp as wp
 
 from zfwarp.config.device import host_float64
 from zfwarp.config.errors import ConfigError
-from zfwarp.config.parse import input_path
 from zfwarp.config.units import mmhg_to_dyn_cm2
 from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.fluid.boundary import lumen_mask
 from zfwarp.fluid.config import LumenConfig
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.kernels import fluxes
-from zfwarp.structure.body import IBStructure, LagrangianBody, load_body
-from zfwarp.structure.model import StructureModel, load_h5
+from zfwarp.structure.body import IBStructure, LagrangianBody
+from zfwarp.structure.builders import build_structure
+from zfwarp.structure.leaflets import is_valve
 from zfwarp.timestepping.graphs import StepGraphs
 from zfwarp.timestepping.integrator import IBIntegrator
-from zfwarp.valve.build import build_valve
 from zfwarp.valve.tube import tube_radius
 
 FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
@@ -93,28 +91,18 @@ def tube_profile(scene):
 def scene_structure(scene, built=None):
     """The scene's structure: (model, where it came from); (None, None) without an [ib] block.
 
-    From [ib] model_file when given, else read from ``built`` (the model.h5 of a run being resumed:
-    the very structure its first part used), else built from [valve] and [tube] by design-based
-    elasticity (``zfwarp.valve.build``, in memory)."""
-    if scene.ib is None:
-        return None, None
-    if scene.ib.model_file:
-        path = input_path(scene.ib.model_file, scene.source)
-        load_body(path)  # one-line messages for a missing or malformed file
-        return load_h5(path), str(path)
-    if built is not None and built.is_file():
-        return load_h5(built), f"{built}, built by the run resumed"
-    scene.require("valve", command="a run with an [ib] block without model_file")
-    started = time.perf_counter()
-    model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
-    return model, f"built from [valve] and [tube] in {time.perf_counter() - started:.1f} s"
+    Made by the builder the scene names ([structure] builder; without [structure], the file of
+    [ib] model_file, else the valve of [valve] and [tube]: ``zfwarp.structure.builders``), or for
+    any builder but a file's read from ``built`` (the model.h5 of a run being resumed: the very
+    structure its first part used)."""
+    return build_structure(scene, built)
 
 
 class FSIModel:
     """Owns the solvers and the boundary models of one scene; ``step()`` advances everything."""
 
     def __init__(self, scene, device: str, structure=None, graph: bool | None = None):
-        """``structure``: a zfwarp.valve StructureModel or an ib.LagrangianBody, for a scene with an
+        """``structure``: a StructureModel or a LagrangianBody, for a scene with an
         [ib] block (``scene_structure`` loads or builds the scene's). ``graph``: from the second step
         on, every step (and every outlet block, in ``advance``) is one captured graph, replayed; None:
         wherever the scene and the device allow it (``graph_obstacle``)."""
@@ -173,8 +161,9 @@ class FSIModel:
 
     @property
     def is_valve(self) -> bool:
-        """A valve model (leaflets and tube), whose runs report the paper's metrics."""
-        return isinstance(self.structure_model, StructureModel)
+        """A valve model (leaflets and tube: the valve builder's attributes), whose runs report the
+        paper's metrics."""
+        return is_valve(self.structure_model)
 
     # -- times ------------------------------------------------------------------------------------
     @property

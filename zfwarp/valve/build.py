@@ -9,7 +9,8 @@ import numpy as np
 
 from zfwarp import __version__
 from zfwarp.config.parse import config_hash
-from zfwarp.structure.model import KIND_LEAFLET, KIND_TUBE, StructureModel
+from zfwarp.structure.leaflets import KIND_LEAFLET, KIND_TUBE
+from zfwarp.structure.model import StructureModel
 from zfwarp.valve.config import TubeConfig, ValveConfig
 from zfwarp.valve.constitutive import (
     LeafletLaw,
@@ -82,7 +83,7 @@ def build_valve(valve: ValveConfig, tube: TubeConfig | None, *, scene_hash: str 
         parts.append(build_tube(tube, valve))
     clock.lap("tube_s")
     model = _join(parts, x_loaded, mesh)
-    model.metadata.update({"scene_hash": scene_hash, "valve_config_hash": config_hash(valve),
+    model.metadata.update({"builder": "valve", "scene_hash": scene_hash, "valve_config_hash": config_hash(valve),
                            "zfwarp_version": __version__, "n_circumferential": mesh.n, "n_radial": mesh.k_max,
                            "n_layers": valve.n_layers, "thickness_um": valve.thickness_um})
     clock.lap("assemble_s")
@@ -96,15 +97,16 @@ def _join(parts: list[Parts], x_loaded: np.ndarray, mesh: LeafletMesh) -> Struct
     kinds = [KIND_LEAFLET] + [KIND_TUBE] * (len(parts) - 1)
     cat = lambda name, shift=False: np.concatenate(
         [getattr(p, name) + (o if shift else 0) for p, o in zip(parts, offsets)])
+    # the valve's attributes (zfwarp.structure.leaflets): layers, grid, kinds, directions, the loaded state
     return StructureModel(
-        points_cm=cat("points"), point_layer=cat("layer"), point_jk=cat("jk"),
-        point_kind=np.concatenate([np.full(len(p.points), kind) for p, kind in zip(parts, kinds)]),
-        point_fixed=cat("fixed"), link_ends=cat("link_ends", True), link_law=cat("link_law"),
+        points_cm=cat("points"), link_ends=cat("link_ends", True), link_law=cat("link_law"),
         link_rest_length_cm=cat("link_rest"), link_kappa_dyn=cat("link_kappa"), link_eta=cat("link_eta"),
-        link_direction=cat("link_direction"), target_point=cat("target_point", True),
-        target_stiffness_dyn_cm=cat("target_stiffness"),
+        target_point=cat("target_point", True), target_stiffness_dyn_cm=cat("target_stiffness"),
         target_position_cm=cat("points")[cat("target_point", True)],
-        loaded_points_cm=x_loaded, loaded_jk=mesh.jk)
+        point_data={"layer": cat("layer"), "jk": cat("jk"), "fixed": cat("fixed"),
+                    "kind": np.concatenate([np.full(len(p.points), kind) for p, kind in zip(parts, kinds)])},
+        link_data={"direction": cat("link_direction")},
+        arrays={"loaded_points_cm": x_loaded, "loaded_jk": mesh.jk})
 
 
 def _record_summary(record: SolveRecord) -> dict:

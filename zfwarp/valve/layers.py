@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zfwarp.structure.model import DIRECTION_CROSS_LAYER, LAW_EXPONENTIAL, LAW_LINEAR
+from zfwarp.structure.leaflets import DIRECTION_CROSS_LAYER
+from zfwarp.structure.model import LAW_EXPONENTIAL, LAW_LINEAR
 from zfwarp.valve.config import ValveConfig
 from zfwarp.valve.constitutive import LeafletLaw
 from zfwarp.valve.mesh import LeafletMesh

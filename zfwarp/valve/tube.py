@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from zfwarp.structure.model import DIRECTION_TUBE, LAW_LINEAR
+from zfwarp.structure.leaflets import DIRECTION_TUBE
+from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.valve.config import TubeConfig, ValveConfig
 from zfwarp.valve.layers import Parts
 
