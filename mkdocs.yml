@@ -58,6 +58,7 @@ nav:
   - Methods:
       - The fluid solver: fluid.md
       - The immersed boundary: ib.md
+      - Structures and their builders: structures.md
       - Building the valve: valve.md
       - Inlet and outlet: boundary.md
   - Validation: validation.md
