@@ -51,7 +51,8 @@ def run(n: int, fraction: float, spacing_h: float) -> dict:
             series.append((step * dt, enclosed_volume(x, tri) / volume0 - 1.0, extent[0] / min(extent[1], extent[2])))
     distance = np.linalg.norm(x - x.mean(axis=0), axis=1)
     return {"n": n, "dt_fraction": fraction, "spacing_h": spacing_h, "points": len(x), "steps": steps, "dt_s": dt,
-            "radius_error": distance.mean() / radius_exact - 1.0, "volume_change": enclosed_volume(x, tri) / volume0 - 1.0,
+            "radius_error": distance.mean() / radius_exact - 1.0,
+            "volume_change": enclosed_volume(x, tri) / volume0 - 1.0,
             "aspect": series[-1][2], "level": icosphere_level(RADIUS_CM, spacing_h * h),
             "series_t_volume_aspect": series}
 
@@ -66,8 +67,9 @@ def table(runs: list[dict]) -> str:
         t, dv, _ = np.array(r["series_t_volume_aspect"]).T
         late = t >= 0.5 * t[-1]
         rate = -np.polyfit(t[late], dv[late], 1)[0] * 1e-3
-        lines.append(f"| {r['n']} | {r['dt_fraction']:g} | {r['spacing_h']:g} | {r['points']} | {r['radius_error']:.3e} | "
-                     f"{equilibrium:.3e} | {leak:.3e} | {rest:.2e} | {rate:.3e} | {r['aspect']:.4f} |")
+        lines.append(f"| {r['n']} | {r['dt_fraction']:g} | {r['spacing_h']:g} | {r['points']} | "
+                     f"{r['radius_error']:.3e} | {equilibrium:.3e} | {leak:.3e} | {rest:.2e} | {rate:.3e} | "
+                     f"{r['aspect']:.4f} |")
     return "\n".join(lines)
 
 
