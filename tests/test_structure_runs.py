@@ -1,6 +1,6 @@
 """Structures other than the valve, run: a pressurised spherical membrane at rest against the Laplace
-law (examples/laplace_sphere.py), and IBAMR's files of two shapes (examples/ibamr_shapes.py) run by
-``zfwarp simulate`` as they are."""
+law (examples/laplace_sphere.py), IBAMR's files of two shapes (examples/ibamr_shapes.py) run by
+``zfwarp simulate`` as they are, and a flap with beams in a channel (examples/flap_in_channel.py)."""
 
 from __future__ import annotations
 
@@ -68,3 +68,13 @@ def test_zfwarp_simulate_runs_each_scene_of_ibamr_files(shapes, tmp_path, capsys
     if pictures:  # the links as VTK, the waveforms; the leaflet pictures say why they are not there
         assert (out / "vtk" / "structure.pvd").is_file() and (out / "pictures" / "waveforms.png").is_file()
         assert "skipped mechanics.png: the leaflet pictures: for a valve only" in printed
+
+
+def test_the_flap_in_the_channel_bends_downstream_from_its_clamped_base():
+    """examples/flap_in_channel.py for 30 steps (3 ms): its top edge moves downstream, faster and
+    faster as the flow starts, and hardly across the flow."""
+    example = runpy.run_path(str(EXAMPLES / "flap_in_channel.py"))
+    moved = example["run"](30, report=lambda line: None)
+    downstream = moved[:, 2]
+    assert len(moved) == 10 and downstream[0] > 0 and np.all(np.diff(downstream) > 0), downstream
+    assert np.abs(moved[:, :2]).max() < 0.1 * downstream[-1]  # along the flow, not across it

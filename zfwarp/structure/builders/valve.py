@@ -12,7 +12,8 @@ from zfwarp.structure.builders import Builder
 def build(scene, settings=None):
     from zfwarp.valve.build import build_valve
 
-    scene.require("valve", command="a run with an [ib] block without model_file")
+    scene.require("valve", command='[structure] builder = "valve"' if scene.structure is not None else
+                  "a run with an [ib] block without model_file")
     started = time.perf_counter()
     model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
     return model, f"built from [valve] and [tube] in {time.perf_counter() - started:.1f} s"
