@@ -22,7 +22,7 @@ import pytest
 import zfwarp
 from zfwarp.config.errors import ConfigError
 from zfwarp.output.config import OutputConfig
-from zfwarp.output.writers import COLUMNS, MIN_FIELD_SNAPSHOTS, scene_cadences
+from zfwarp.output.writers import COLUMNS, MIN_FIELD_SNAPSHOTS, MIN_STRUCTURE_SNAPSHOTS, scene_cadences
 from zfwarp.simulate import main as simulate_main
 from zfwarp.structure.model import leaflet_quads, load_h5
 
@@ -78,9 +78,9 @@ def run(tmp_path_factory) -> Path:
     return out
 
 
-def _cadence(steps: int, cycle_s: float | None = 0.32, **output) -> int:
+def _cadence(steps: int, writer: str = "fields", cycle_s: float | None = 0.32, **output) -> int:
     model = SimpleNamespace(scene=SimpleNamespace(output=OutputConfig(**output)), dt_s=DT_S, cycle_s=cycle_s)
-    return scene_cadences(model, steps)["fields"]
+    return scene_cadences(model, steps)[writer]
 
 
 def test_field_snapshots_by_default_at_least_four_a_run_and_its_last_step(run):
@@ -94,6 +94,9 @@ def test_field_snapshots_by_default_at_least_four_a_run_and_its_last_step(run):
     assert _cadence(16000) == 1000 and _cadence(200) == 200 // MIN_FIELD_SNAPSHOTS
     assert _cadence(16000, fields_from_s=0.3) == (16000 - 15000) // MIN_FIELD_SNAPSHOTS
     assert _cadence(200, fields_every_s=0.02) == 1000 and _cadence(640, cycle_s=None) == 40
+    # leaflet snapshots: 64 a cycle, at least MIN_STRUCTURE_SNAPSHOTS a run, an explicit interval as it is
+    assert _cadence(16000, "structure") == 250 and _cadence(800, "structure") == 800 // MIN_STRUCTURE_SNAPSHOTS
+    assert _cadence(800, "structure", structure_every_s=0.02) == 1000
 
 
 def _open(path):
@@ -130,6 +133,8 @@ def test_xarray_opens_every_file_with_named_dimensions_and_units(run):
                 assert dataset.attrs["long_name"], name
                 assert ("units" in dataset.attrs) == (name != "component"), name
     with h5py.File(run / "structure.h5") as f, _open(run / "structure.h5") as ds:
+        # 30 // MIN_STRUCTURE_SNAPSHOTS = 1: every step (the default 64 a cycle is 250 steps apart)
+        np.testing.assert_allclose(f["t_s"][()], DT_S * np.arange(1, STEPS + 1), rtol=1e-12)
         leaflets = f["point_index"][()]
         assert dict(ds.sizes) == {"t_s": f["t_s"].shape[0], "point_index": len(leaflets), "component": 3}
         assert ds["positions_cm"].dims == ("t_s", "point_index", "component")

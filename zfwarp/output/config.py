@@ -12,7 +12,7 @@ class OutputConfig:
     sample_every_steps: int = option(0, doc="steps between time-series rows; 0: about 2000 rows per cycle "
                                      "(or 200 per run without an [inlet] waveform)", ge=0)
     structure_every_s: float = option(0.0, doc="simulated time between saved leaflet positions (structure.h5, "
-                                      "read for the leaflet mechanics); 0: 64 a cycle", ge=0.0)
+                                      "read for the leaflet mechanics); 0: 64 a cycle, at least 16 a run and its last step", ge=0.0)
     fields_every_s: float = option(0.0, doc="simulated time between snapshots of the fluid and all points "
                                    "(fields.h5: the VTK series and the pictures are made from it); 0: 16 a "
                                    "cycle (or 16 a run), at least 4 a run from fields_from_s, and one at the "

@@ -31,13 +31,15 @@ COLUMNS = {"step": "time step", "t_s": "time", "p_v_mmhg": "ventricular (inlet) 
            "leaflet_kinetic_energy_erg": "kinetic energy of the leaflet points"}
 EVENTS = ("sample", "structure", "fields", "checkpoint")  # the writers' cadences, as a checkpoint keeps them
 MIN_FIELD_SNAPSHOTS = 4  # a run of the default cadence, however short, has at least these
+MIN_STRUCTURE_SNAPSHOTS = 16  # and these leaflet snapshots (small: positions only), for its mechanics
 
 
 def scene_cadences(model, steps: int) -> dict[str, int]:
     """Steps between two events of each writer, from the scene's [output] (0 there: ~2000 rows,
     64 leaflet snapshots, 16 field snapshots and 16 checkpoints a cycle; without a cycle, fractions
     of the run's ``steps``). Field snapshots by default are also at least MIN_FIELD_SNAPSHOTS from
-    ``fields_from_s`` to the run's end, so a run shorter than a cycle has some."""
+    ``fields_from_s`` to the run's end, and leaflet snapshots at least MIN_STRUCTURE_SNAPSHOTS, so a
+    run shorter than a cycle has some."""
     out, dt, cycle = model.scene.output, model.dt_s, model.cycle_s
 
     def every(interval_s: float, default_s: float | None, fallback: int) -> int:
@@ -47,8 +49,11 @@ def scene_cadences(model, steps: int) -> dict[str, int]:
     fields = every(out.fields_every_s, cycle and cycle / 16, max(1, steps // 16))
     if not out.fields_every_s:
         fields = min(fields, max(1, (steps - first_step(out.fields_from_s, dt)) // MIN_FIELD_SNAPSHOTS))
+    structure = every(out.structure_every_s, cycle and cycle / 64, max(1, steps // 16))
+    if not out.structure_every_s:
+        structure = min(structure, max(1, steps // MIN_STRUCTURE_SNAPSHOTS))
     return {"sample": out.sample_every_steps or every(0.0, cycle and cycle / 2000, max(1, steps // 200)),
-            "structure": every(out.structure_every_s, cycle and cycle / 64, max(1, steps // 16)),
+            "structure": structure,
             "fields": fields,
             "checkpoint": out.checkpoint_every_steps or every(0.0, cycle and cycle / 16, 10000)}
 
@@ -244,11 +249,13 @@ def scene_writers(model, out: Path, steps: int, attrs: dict | None = None, resum
     tags = {"scene": model.scene.name, "scene_hash": model.scene.hash}
     writers = [TimeSeriesRecorder(model, out / "timeseries.h5", IterationInterval(every["sample"]), attrs,
                                   None if resumed is None else resumed.step)]
+    # the default cadences also save the run's final state; an explicit one is kept as it is
+    def schedule(name: str, explicit_s: float):
+        return IterationInterval(every[name]) if explicit_s else AndAtStep(every[name], steps)
+
     if model.integrator is not None and model.is_valve:
-        writers.append(StructureRecorder(model, out / "structure.h5", IterationInterval(every["structure"]), tags,
-                                         after_s))
-    # the default cadence also saves the run's final state; an explicit one is kept as it is
-    fields = (IterationInterval(every["fields"]) if model.scene.output.fields_every_s else
-              AndAtStep(every["fields"], steps))
-    writers.append(FieldRecorder(model, out / "fields.h5", fields, tags, model.scene.output.fields_from_s, after_s))
+        writers.append(StructureRecorder(model, out / "structure.h5",
+                                         schedule("structure", model.scene.output.structure_every_s), tags, after_s))
+    writers.append(FieldRecorder(model, out / "fields.h5", schedule("fields", model.scene.output.fields_every_s), tags,
+                                 model.scene.output.fields_from_s, after_s))
     return writers, Checkpointer(out, IterationInterval(every["checkpoint"]), resumed)
