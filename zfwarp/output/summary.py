@@ -45,8 +45,9 @@ def header(model, steps: int, structure_source: str | None) -> str:
              f"{device_description(model.device)}, {stepping}"]
     if model.integrator is not None:
         s = model.structure
+        beams = f", {s.beam_points.shape[0]} beams" if s.beam_points.shape[0] else ""
         lines.append(f"structure: {s.n_points} points, {s.link_ends.shape[0]} links, {s.target_point.shape[0]} "
-                     f"targets ({structure_source}); delta {scene.ib.delta}, {scene.ib.scheme} rule")
+                     f"targets{beams} ({structure_source}); delta {scene.ib.delta}, {scene.ib.scheme} rule")
     if model.waveform is not None:
         stats = model.waveform.stats_mmhg()
         lines.append(f"inlet: P_V from {model.waveform.source} ({model.waveform.n_terms} Fourier terms), cycle "
