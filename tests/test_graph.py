@@ -3,6 +3,7 @@ CPU graph here) against the same step launched kernel by kernel, and the pressur
 the device (``wp.capture_while``) with its outcomes read afterwards: converged, b = 0, the cap, a
 non-finite residual."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -35,18 +36,36 @@ def _state(sim):
     return [*sim.fluid.velocity_numpy(), sim.fluid.pressure_numpy(), sim.positions_numpy()]
 
 
-def test_a_captured_step_replays_the_launched_step_bit_for_bit(tmp_path, device):
+# CUDA's float atomic adds (spreading, the solves' dot products) sum in an order that varies from
+# one launch to the next, so two launched runs already differ in the last bits (~1e-13 relative in
+# float64, measured on an H200); there a captured step equals a launched one to that rounding, and on
+# the CPU, whose launches run in order, bit for bit.
+CUDA_RTOL = 1e-9
+
+
+def _assert_same(x, y, device):
+    if device == "cpu":
+        np.testing.assert_array_equal(x, y)
+    else:
+        np.testing.assert_allclose(x, y, rtol=CUDA_RTOL, atol=CUDA_RTOL * float(np.max(np.abs(y))))
+
+
+def test_a_captured_step_replays_the_launched_step(tmp_path, device):
     """The 24-point valve with the waveform, the RCR and the extrapolated warm start (test_resume's
     scene): 40 steps, every step's record, the fields, the points and every solve's iterations."""
     (captured, launched), _, _ = _pair(tmp_path, SCENE, device)
     assert captured.graph and not launched.graph
     a = [captured.step() for _ in range(40)]
     b = [launched.step() for _ in range(40)]
-    assert a == b
+    if device == "cpu":
+        assert a == b
+    else:
+        assert [r.cg_iterations for r in a] == [r.cg_iterations for r in b]
+        _assert_same([dataclasses.astuple(r) for r in a], [dataclasses.astuple(r) for r in b], device)
     assert captured.fluid.poisson.iterations == launched.fluid.poisson.iterations
     assert max(captured.fluid.poisson.iterations) > 0
     for x, y in zip(_state(captured), _state(launched)):
-        np.testing.assert_array_equal(x, y)
+        _assert_same(x, y, device)
 
 
 def test_a_block_of_steps_as_one_graph_replays_the_steps_one_by_one(tmp_path):
@@ -175,7 +194,7 @@ def test_a_captured_solve_converges_to_the_launched_answer(device, preconditione
         iterations = _captured_solve(solver) if captured else solver.solve()
         answers.append((iterations, solver.solution.numpy()))
     assert answers[0][0] == answers[1][0] > 0
-    np.testing.assert_array_equal(answers[0][1], answers[1][1])
+    _assert_same(answers[0][1], answers[1][1], device)
 
 
 def test_a_zero_right_hand_side_gives_zero_whatever_the_start(device):

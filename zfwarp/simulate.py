@@ -54,7 +54,8 @@ def _parse(argv):
                         help="stop with a checkpoint after S seconds of stepping (exit code 75; go on with --resume)")
     parser.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                         help="capture a step once and replay it (a CUDA graph on the GPU): auto (default) where "
-                             "the scene and device allow it; the results are the same bit for bit")
+                             "the scene and device allow it; the results are the same bit for bit on the CPU, and on CUDA "
+                             "to the rounding of its atomic sums, which varies from run to run anyway")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     parser.add_argument("--no-pictures", action="store_true", help="no PNG pictures at the end")
     args = parser.parse_args(argv)

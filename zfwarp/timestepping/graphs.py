@@ -1,6 +1,7 @@
 """The captured step and the captured outlet block of a model: device work recorded once and
 replayed (a CUDA graph on the GPU, Warp's recorded launches on the CPU), bit for bit the same as
-launching it again.
+launching it again on the CPU; on CUDA to the rounding of its float atomic sums, whose order varies
+from one launch to the next anyway (~1e-13 relative in float64).
 
 A captured step replays one step's device work; the lumen pressures are device values the host
 sets before each replay. A captured block replays ``k`` steps: each step's pair of lumen pressures

@@ -213,7 +213,8 @@ class FSIModel:
         return self._account(p_v, p_ao)
 
     def advance(self, max_steps: int) -> list[StepRecord]:
-        """Up to ``max_steps`` steps (at least one), the same as as many ``step`` calls, bit for bit.
+        """Up to ``max_steps`` steps (at least one), the same as as many ``step`` calls, bit for bit
+        (on CUDA, to the rounding of its atomic sums: ``timestepping.graphs``).
         Where a whole outlet block fits, with ``graph``, it is one captured graph of its steps: the
         device state is then that of the block's end until the last step's record is returned, so
         read the device only between calls. Returns each step's record."""
