@@ -377,7 +377,7 @@ def ib_tube_poiseuille(device: str, precision: str, quick: bool) -> list[Row]:
     The IB wall has a width of about a cell, so the effective radius R_eff = (8 mu L Q / (pi dP))^(1/4)
     is R - c h with c near 0.6: the checked error is (R - R_eff) / R, first order in h (the flux
     error, 1 - (R_eff / R)^4, is in each row's note)."""
-    sizes = [5, 6, 8] if quick else [5, 6, 8, 10, 12]  # tube radius in cells
+    sizes = [5, 6, 7] if quick else [5, 6, 8, 10, 12]  # tube radius in cells
     radius = 5.0e-3
     mu = 0.04
     dp = 10.0

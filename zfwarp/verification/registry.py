@@ -199,10 +199,11 @@ BOUNDS: dict[str, dict[str, tuple | Order]] = {
     "ib_tube_poiseuille": {  # 1.15x; the order of R - R_eff: 1 +- 0.2 (R_eff = R - 0.60 h to R - 0.63 h)
         "R = 5 h": (1.260e-01, 1.5e-01),
         "R = 6 h": (1.048e-01, 1.3e-01),
+        "R = 7 h": (8.781e-02, 1.1e-01),
         "R = 8 h": (7.480e-02, 8.7e-02),
         "R = 10 h": (6.111e-02, 7.1e-02),
         "R = 12 h": (5.193e-02, 6.0e-02),
-        "fit 5,6,8": Order(1.0, 0.2, 1.120),
+        "fit 5,6,7": Order(1.0, 0.2, 1.074),
         "fit 5,6,8,10,12": Order(1.0, 0.2, 1.026),
     },
     "stability_limit": {  # the stable dt against the recorded: one step of the bisection
