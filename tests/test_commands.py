@@ -237,7 +237,8 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     save_h5(build_valve(dataclasses.replace(scene.valve, n_circumferential=48), None).model, tmp_path / "valve.h5")
     config = tmp_path / "valve_box.toml"
     config.write_text(IB_SCENE.replace("MODEL", str(tmp_path / "valve.h5")))
-    result = run_module("zfwarp.simulate", "--config", str(config), "--out", str(tmp_path / "run"), "--no-progress")
+    result = run_module("zfwarp.simulate", "--config", str(config), "--out", str(tmp_path / "run"), "--no-progress",
+                        "--no-pictures")
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["structure_points"] == 1458 and summary["delta"] == "IB_5"
@@ -248,7 +249,8 @@ def test_simulate_runs_a_structure_model_in_the_box(tmp_path, run_module):
     # a speed bound below what the flow reaches stops the coupled run: exit 3, points kept
     fragile = tmp_path / "fragile.toml"
     fragile.write_text(config.read_text() + "\n[stability]\nmax_speed_cm_s = 0.01\ncheck_every = 5\n")
-    result = run_module("zfwarp.simulate", "--config", str(fragile), "--out", str(tmp_path / "run4"), "--no-progress")
+    result = run_module("zfwarp.simulate", "--config", str(fragile), "--out", str(tmp_path / "run4"), "--no-progress",
+                        "--no-pictures")
     assert result.returncode == 3 and "unstable at step" in result.stderr.strip().splitlines()[-1]
     with h5py.File(tmp_path / "run4" / "last_good_state.h5") as f:
         assert f["points_cm"].shape == (1458, 3) and np.isfinite(f["points_cm"][:]).all()

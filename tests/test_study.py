@@ -240,7 +240,6 @@ def test_also_with_unreadable_results_is_one_line(tmp_path, capsys):
 def test_a_studys_runs_ask_for_a_gpu_each_when_they_run_on_cuda(tmp_path, monkeypatch, device, asked):
     """Under ``--gpus N`` every run holds one GPU resource, so two runs never share a GPU; the
     accuracy runs and the stability searches alike (the runs themselves are stubbed out)."""
-    from zfwarp.studies import study_runs
     from zfwarp.studies.cluster import SerialClient
 
     class Recording(SerialClient):
@@ -251,8 +250,9 @@ def test_a_studys_runs_ask_for_a_gpu_each_when_they_run_on_cuda(tmp_path, monkey
             self.asked.append(kwargs.get("resources"))
             return super().submit(fn, *args, **kwargs)
 
-    monkeypatch.setattr(study_runs, "run_simulate", lambda *a: {"status": "ok"})
-    monkeypatch.setattr(study_runs, "bisect_point", lambda *a: {"status": "ok", "label": a[1]})
+    # where the study calls them (it imports them by name), so that no run is made
+    monkeypatch.setattr(study_lib, "run_simulate", lambda *a: {"status": "ok"})
+    monkeypatch.setattr(study_lib, "bisect_point", lambda *a: {"status": "ok", "label": a[1]})
     accuracy = dataclasses.replace(load_study(_study_file(tmp_path)), device=device)
     client = Recording()
     study_lib.run_variants(accuracy, tmp_path / "acc", client)
