@@ -31,9 +31,9 @@ from zfwarp.output import prepare_output_dir, write_json
 from zfwarp.output.checkpoint import load_latest_checkpoint
 from zfwarp.output.export import run_pictures
 from zfwarp.output.progress import Progress
+from zfwarp.output.report import valve_report
 from zfwarp.output.summary import closing_lines, cost_line, header, run_summary, series_attrs
 from zfwarp.output.writers import scene_writers
-from zfwarp.report import valve_report
 from zfwarp.structure.model import save_h5
 from zfwarp.timestepping import FSIModel, Simulation, scene_structure
 
