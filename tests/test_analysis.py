@@ -52,7 +52,7 @@ def exact():
             "p_ao_min_mmhg": P0 - P1, "p_ao_max_mmhg": P0 + P1, "p_ao_mean_mmhg": P0,
             "gradient_peak_mmhg": G, "gradient_mean_mmhg": dp_integral / (B - S),
             "systole_start_s": T + S, "systole_end_s": T + B, "peak_systole_s": T + (A + B) / 2,
-            "closure_s": T + C, "diastole_s": T + (C + T) / 2}
+            "closure_s": T + C, "diastole_s": 2 * T}
 
 
 def metrics(t, **kw):
@@ -86,7 +86,7 @@ def test_systole_may_start_before_the_cycle_does():
     want = exact()
     assert got["systole_start_s"] == pytest.approx(T - 0.005, abs=dt)
     assert got["closure_s"] == pytest.approx(want["closure_s"] - shift, abs=dt)
-    assert got["diastole_s"] == pytest.approx(0.5 * (want["closure_s"] - shift + 2 * T), abs=dt)
+    assert got["diastole_s"] == pytest.approx(2 * T - 0.005, abs=dt)      # the next systole starts then
     for key in ("stroke_volume_nl", "forward_volume_nl", "closing_volume_nl", "regurgitant_volume_nl"):
         assert got[key] == pytest.approx(want[key], rel=1e-5), key
     assert got["gradient_mean_mmhg"] == pytest.approx(want["gradient_mean_mmhg"], rel=dt / (B - S))

@@ -113,8 +113,9 @@ def test_instants_lie_evenly_in_the_analysed_cycle(run_dir, tmp_path):
 def test_systole_and_diastole_share_one_colour_range_per_quantity(made):
     ranges = made[1]["colour_ranges"]["mechanics.png"]
     assert len(ranges) == 6
-    for field, by_phase in ranges.items():
-        assert by_phase["systole"] == by_phase["diastole"], field
+    for field, by_phase in ranges.items():   # the series' valve never closes: no diastole, named so
+        assert set(by_phase) == {"systole", "no closure, peak load"}, field
+        assert by_phase["systole"] == by_phase["no closure, peak load"], field
     names = [FIELD_NAMES[key].format(d=d) for key in FIELD_NAMES for d in ("circ", "radial")]
     diastole = {name: np.linspace(1.0, 2.0, 12).reshape(4, 3) for name in names}
     systole = {name: 0.5 * values for name, values in diastole.items()}
@@ -212,3 +213,16 @@ def test_the_report_marks_each_paper_metric_by_the_waveforms_declaration(tmp_pat
     printed = capsys.readouterr().out
     stroke = next(line for line in printed.splitlines() if line.startswith("stroke_volume_nl"))
     assert stroke.split()[-1] == rows["stroke_volume_nl"]["basis"]
+
+
+def test_the_means_against_the_load_are_drawn_from_the_reports_table(tmp_path):
+    from zfwarp.analysis.mechanics import MECHANICS_MEAN_KEYS
+    from zfwarp.output.pictures import mechanics_load_png
+
+    load = np.linspace(0.4, 1.0, 7)
+    table = {"t_s": list(0.58 + 0.01 * np.arange(7)), "load_mmhg": list(load),
+             **{key: list(1.0 + n * load) for n, key in enumerate(MECHANICS_MEAN_KEYS)}}
+    reading = {"t_s": 0.64, "load_mmhg": 1.0, "rule": "end of diastole",
+               **{key: values[-1] for key, values in table.items() if key in MECHANICS_MEAN_KEYS}}
+    mechanics_load_png(tmp_path / "m.png", {"closed_phase": table, "layer": 0}, reading, "tiny")
+    assert not_blank(tmp_path / "m.png")

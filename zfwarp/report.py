@@ -2,8 +2,10 @@
 
 Reads RUN_DIR/timeseries.h5, structure.h5 and the structure model (model.h5, or the model_file
 summary.json names), computes the cycle metrics of the last complete cycle (``--cycle`` picks
-another) and the leaflet mechanics at peak systole and in diastole, adds them to summary.json and
-prints them beside the paper's values. ``simulate`` calls the same function
+another), the closure's verdict and the leaflet mechanics at peak systole and at the end of diastole
+(with each mean's band over the closed phase: RUN_DIR/mechanics_closed_phase.csv and
+RUN_DIR/pictures/mechanics_against_load.png), adds them to summary.json and prints them beside the
+paper's values. ``simulate`` calls the same function
 (``zfwarp.output.report.valve_report``) at the end of a run; a run made elsewhere (a GPU machine) is
 reported here.
 """
@@ -34,6 +36,13 @@ def main(argv=None) -> int:
     summary.pop("metrics_error", None)
     summary.update(report)
     write_json(summary_path, summary)
+    if "mechanics_closed_phase" in report:
+        from zfwarp.output.pictures import MECHANICS_LOAD_PNG, mechanics_load_png
+        picture = args.run_dir / "pictures" / MECHANICS_LOAD_PNG
+        picture.parent.mkdir(exist_ok=True)
+        mechanics_load_png(picture, report["mechanics_closed_phase"], report["mechanics_diastole"],
+                           str(summary.get("scene", args.run_dir.name)))
+        print(f"wrote {picture}")
     print(comparison or report["metrics_error"])
     print(f"wrote {summary_path}")
     return 0

@@ -72,6 +72,12 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
     transient runs on until Q turns positive again (closure); the net backward volume over the rest of
     the cycle is the regurgitant volume (stroke = forward - closing - regurgitant when systole starts
     inside the cycle; it may start up to a cycle before the flow peak, before the cycle does).
+
+    The closed phase runs from closure to the cycle's end or to the instant P_V - P_Ao turns positive
+    again, whichever comes first (``closed_phase_end_s``); ``diastole_s`` is its end, the end of diastole,
+    where the paper's diastolic frames were taken (docs/validation.md), and None where the valve does not
+    close. ``peak_load_s`` is the instant of the largest closing load P_Ao - P_V from the flow's reversal
+    to the closed phase's end: a valve that does not close is read there instead, and said to be.
     """
     t = np.asarray(series["t_s"], dtype=float)
     q = np.asarray(series["q_valve_ml_s"], dtype=float)
@@ -111,6 +117,12 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
     # to the cycle's end) counts all its backward volume as regurgitant
     rest_start = t_closed if t_closed is not None else t_end
     regurgitant = -_integral(t, q, rest_start, c1) - (_integral(t, q, c0, t_start) if t_start > c0 else 0.0)
+    # the next systole may start before the cycle ends: the closed phase stops there
+    reopens = _crossings(tw, _window(t, dp, c0, c1)[1], upward=True)
+    reopens = reopens[reopens > rest_start]
+    closed_end = float(reopens[0]) if reopens.size else c1
+    tl, load = _window(t, -dp, t_end, closed_end)
+    peak_load = float(tl[int(np.argmax(load))])
     q_mean = forward / (t_end - t_start)
     area = math.pi * tube_radius_cm ** 2
     reynolds = density_g_cm3 * tube_radius_cm / (area * viscosity_poise)
@@ -129,8 +141,9 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
         "gradient_mean_mmhg": _integral(t, dp, t_start, t_end) / (t_end - t_start),
         "systole_start_s": t_start, "systole_end_s": t_end, "peak_systole_s": t_peak,
         "closure_s": t_closed,
-        # mechanics and pictures in diastole: halfway through the closed (loaded) phase
-        "diastole_s": 0.5 * (rest_start + c1),
+        "closed_phase_end_s": closed_end,
+        "diastole_s": closed_end if t_closed is not None else None,
+        "peak_load_s": peak_load,
     }
 
 

@@ -3,8 +3,10 @@
 Reads DIR/timeseries.h5, DIR/summary.json (optional: which cycle it analysed) and the ParaView series
 DIR/vtk/fluid.pvd and DIR/vtk/structure.pvd. The waveforms come from the time series alone; the flow
 and streamline figures show instants evenly spaced through the analysed cycle, the mechanics maps the
-snapshots nearest peak systole and mid-diastole (analysis.cycle_metrics); the movie every snapshot
-(output.movie). The 3D panels are drawn by output.render3d (pyvista, or matplotlib where it cannot
+snapshots nearest peak systole and the end of diastole (analysis.cycle_metrics; without closure the
+peak closing load, so named); mechanics_against_load.png each leaflet mean against the closing load
+over the closed phase (summary.json's ``mechanics_closed_phase``, from zfwarp report); the movie every
+snapshot (output.movie). The 3D panels are drawn by output.render3d (pyvista, or matplotlib where it cannot
 render); the report says which drew each file. ``render_leaflets`` draws a built valve's leaflets
 (``zfwarp build-valve``).
 """
@@ -87,8 +89,9 @@ def waveforms_png(path: Path, series: dict, metrics: dict | None, title: str, in
         for ax in (top, bottom):
             ax.axvspan(metrics["systole_start_s"] * 1e3, metrics["systole_end_s"] * 1e3, color="tab:orange",
                        alpha=0.15, label="systole (P_V > P_Ao to Q < 0)")
-            for key, style, name in (("peak_systole_s", ":", "peak systole"), ("diastole_s", "-.", "diastole")):
-                ax.axvline(metrics[key] * 1e3, color="0.3", ls=style, lw=0.8, label=f"{name} (mechanics.png)")
+            for (name, time_s), style in zip((("peak systole", metrics["peak_systole_s"]), mechanics_reading(metrics)),
+                                             (":", "-.")):
+                ax.axvline(time_s * 1e3, color="0.3", ls=style, lw=0.8, label=f"{name} (mechanics.png)")
         top.set_title(f"{title}: cycle {metrics['cycle']}, stroke volume {metrics['stroke_volume_nl']:.0f} nl, "
                       f"Q max {metrics['q_max_ul_s']:.2f} ul/s", fontsize=10)
     else:
@@ -99,6 +102,46 @@ def waveforms_png(path: Path, series: dict, metrics: dict | None, title: str, in
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+MECHANICS_LOAD_PNG = "mechanics_against_load.png"
+
+
+def mechanics_load_png(path: Path, closed: dict, reading: dict, title: str) -> None:
+    """Each leaflet mean against the closing load P_Ao - P_V over the closed phase (summary.json's
+    ``mechanics_closed_phase``), the snapshots coloured by time and the reported one ringed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    table = closed["closed_phase"]
+    t_ms, load = np.asarray(table["t_s"]) * 1e3, np.asarray(table["load_mmhg"])
+    fig, axes = plt.subplots(len(MECHANICS), len(DIRECTIONS), figsize=(8, 8), sharex=True)
+    for row, (key, name, unit) in enumerate(MECHANICS):
+        for col, (direction, d) in enumerate(DIRECTIONS):
+            ax = axes[row, col]
+            mean = f"{key}_{d}_mean"
+            dots = ax.scatter(load, table[mean], c=t_ms, s=14, cmap="viridis")
+            ax.plot(load, table[mean], color="0.7", lw=0.6, zorder=0)
+            ax.plot([reading["load_mmhg"]], [reading[mean]], "o", mfc="none", mec="tab:red", ms=10,
+                    label=f"reported, t = {reading['t_s'] * 1e3:.1f} ms")
+            ax.set_ylabel(f"{direction[:4]}. {name}{unit}", fontsize=8)
+            ax.grid(alpha=0.3)
+            if row == len(MECHANICS) - 1:
+                ax.set_xlabel("P_Ao - P_V (mmHg)")
+    axes[0, 0].legend(fontsize=7)
+    fig.colorbar(dots, ax=axes, label="t (ms)", shrink=0.6)
+    fig.suptitle(f"{title}: leaflet means (layer {closed['layer']}) over the closed phase\n{reading['rule']}",
+                 fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def mechanics_reading(metrics: dict) -> tuple[str, float]:
+    """The name and instant of the mechanics' second snapshot: the end of diastole, or where the valve
+    does not close the peak of its load, named so."""
+    if metrics["diastole_s"] is None:
+        return "no closure, peak load", metrics["peak_load_s"]
+    return "diastole", metrics["diastole_s"]
 
 
 # --- instants and phases -----------------------------------------------------------------------------
@@ -139,7 +182,7 @@ def streamline_panels(snaps: list, phases: list) -> list:
 
 def mechanics_panels(snaps: dict) -> tuple[list, dict]:
     """The mechanics maps as the paper's: a row per quantity, for each direction systole beside diastole
-    on one colour range (2nd to 98th percentile of both), its bar at the diastole panel. Returns the
+    on one colour range (2nd to 98th percentile of both), its bar at the second (diastole) panel. Returns the
     panels and {field: {phase: range}} as drawn."""
     panels, ranges = [], {}
     for key, title, unit in MECHANICS:
@@ -149,7 +192,7 @@ def mechanics_panels(snaps: dict) -> tuple[list, dict]:
             for phase, snap in snaps.items():
                 panels.append(Panel(f"{direction} {title}\n{phase}, t = {snap.time_s * 1e3:.1f} ms", snap,
                                     (0.3, -1.0, 0.6), values=field, label=f"{d}. {title}{unit}", clim=clim,
-                                    bar=phase == "diastole"))
+                                    bar=phase != "systole"))
                 ranges.setdefault(field, {})[phase] = clim
     return panels, ranges
 
@@ -195,6 +238,10 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
     except (AnalysisError, KeyError) as err:
         report["metrics_error"] = f"no cycle metrics: {err}"
     scene = str(attrs.get("scene", run_dir.name))
+    if summary.get("mechanics_closed_phase"):       # drawn from the report's numbers, no snapshot needed
+        mechanics_load_png(out / MECHANICS_LOAD_PNG, summary["mechanics_closed_phase"], summary["mechanics_diastole"],
+                           scene)
+        report["written"][MECHANICS_LOAD_PNG] = "matplotlib"
     vtk_dir = run_dir / "vtk"
     no_leaflets = not_a_valve_reason(run_dir)
     if no_leaflets or not ((vtk_dir / "fluid.pvd").is_file() and (vtk_dir / "structure.pvd").is_file()):
@@ -224,7 +271,7 @@ def make_pictures(run_dir: str | Path, out_dir: str | Path | None = None, instan
         report["colour_ranges"][name] = {"w_cm_s": list(w_clim)}
 
     # without cycle metrics: the instant of the largest valve flow, and the last snapshot
-    mech_times = ({"systole": metrics["peak_systole_s"], "diastole": metrics["diastole_s"]} if metrics else
+    mech_times = ({"systole": metrics["peak_systole_s"], **dict([mechanics_reading(metrics)])} if metrics else
                   {"systole": float(series["t_s"][np.argmax(series["q_valve_ml_s"])]), "diastole": fluid[-1][0]})
     mech_snaps = {phase: load(nearest(fluid, time_s)) for phase, time_s in mech_times.items()}
     panels, ranges = mechanics_panels(mech_snaps)
