@@ -313,7 +313,7 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
       relaxation, which is slower on coarser grids.
     None of the three is a power law in h, so each grid has its own tolerance and no order is
     fitted."""
-    sizes = [12, 16, 20] if quick else [12, 16, 20, 24, 32]
+    sizes = [12, 16] if quick else [12, 16, 20, 24, 32]  # 20 costs as much as 12 and 16 together
     width = 1.0e-2
     radius = 0.3 * width
     stretch = np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
