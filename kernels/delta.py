@@ -2,8 +2,8 @@
 
 phi(r), r in units of h; the 3-D delta is phi(rx) phi(ry) phi(rz) / h^3:
 - IB_4 (Peskin's 4-point), support 4 points.
-- IB_5 (Bao, Kaiser, Kaye, Peskin: the C^3 5-point kernel with K = (38 - sqrt 69)/60, IBAMR's
-  default for this valve), support 5 points.
+- IB_5 (Bao, Kaiser, Kaye, Peskin: the C^3 5-point kernel with K = (38 - sqrt 69)/60, as the
+  paper's IBAMR runs use it), support 5 points.
 - the cubic B-spline, support 4 points.
 
 The weights are computed in float64 whatever the arrays' precision. Spreading (``spread.py``) and
@@ -14,7 +14,7 @@ from typing import Any
 
 import warp as wp
 
-from . import _overloads  # noqa: F401  (Warp's options)
+from ._overloads import declare_point_overloads
 
 IB_4 = 0
 IB_5 = 1
@@ -169,6 +169,61 @@ def point_stencil_in(x: Any, a: int, grid: PointGrid, real: Any):
 
 
 @wp.func
+def axis_stencil(x: Any, axis: int, half: int, grid: PointGrid, width: int, real: Any):
+    """Along one axis, the first face and the rounded weights of ``point_stencil_in`` for the faces
+    at integer positions (``half`` 0: the faces normal to the axis) or at half-integers (1)."""
+    s = (d(x[axis]) - grid.origin[axis]) * grid.inv_h
+    if half != 0:
+        s = s - d(0.5)
+    start = stencil_start(s, width)
+    return start, in_precision(axis_weights(s, start, width, grid.kernel), real)
+
+
+@wp.kernel
+def point_weights(points: wp.array(dtype=Any), grid: PointGrid, starts: wp.array2d(dtype=wp.vec3i),
+                  weights: wp.array3d(dtype=Any)):
+    """Each point's stencils for the CPU's transfers (``spread_weighted``, ``interpolate_weighted``):
+    starts[p, a] and weights[p, 3 a + axis, :] are the first face and the weights of
+    ``point_stencil_in(points[p], a, ...)``, the same numbers; one thread a point, which evaluates
+    each axis's two staggerings once (6 weight sets a point instead of 9)."""
+    p = wp.tid()
+    x = points[p]
+    real = weights.dtype(0.0)
+    width = support_of(grid.kernel)
+    normal_start = wp.vec3i(0, 0, 0)
+    across_start = wp.vec3i(0, 0, 0)
+    for axis in range(3):
+        first, normal = axis_stencil(x, axis, 0, grid, width, real)
+        normal_start[axis] = first
+        first, across = axis_stencil(x, axis, 1, grid, width, real)
+        across_start[axis] = first
+        for a in range(3):
+            w = across
+            if a == axis:
+                w = normal
+            for m in range(5):
+                weights[p, 3 * a + axis, m] = w[m]
+    for a in range(3):
+        starts[p, a] = wp.vec3i(wp.where(a == 0, normal_start[0], across_start[0]),
+                                wp.where(a == 1, normal_start[1], across_start[1]),
+                                wp.where(a == 2, normal_start[2], across_start[2]))
+
+
+@wp.func
+def stored_weights(weights: wp.array3d(dtype=Any), p: int, row: int):
+    """The 5 weights of one row of ``point_weights``'s output."""
+    return wp.vector(weights[p, row, 0], weights[p, row, 1], weights[p, row, 2], weights[p, row, 3],
+                     weights[p, row, 4])
+
+
+@wp.func
+def stencil_inside(q: wp.array3d(dtype=Any), start: wp.vec3i, width: int):
+    """True when every face of the stencil from ``start`` lies in the face array ``q``."""
+    return (wp.min(wp.min(start[0], start[1]), start[2]) >= 0 and start[0] + width <= q.shape[0]
+            and start[1] + width <= q.shape[1] and start[2] + width <= q.shape[2])
+
+
+@wp.func
 def pick(w: Any, n: int):
     """w[n] of a 5-vector for a run-time n without indexing the vector (which the GPU keeps in local
     memory)."""
@@ -183,3 +238,6 @@ def component(a: int, u: wp.array3d(dtype=Any), v: wp.array3d(dtype=Any), w: wp.
     if a == 2:
         return w
     return u
+
+
+declare_point_overloads(point_weights)

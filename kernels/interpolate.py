@@ -1,8 +1,9 @@
 """Interpolation: U_l = sum_x u(x) delta_h(x - X_l) h^3, with the weights of spreading (its adjoint).
 
 ``interpolate`` evaluates the delta function; ``interpolate_sorted`` reads the weights that the
-step's sort of the same points stored (``binning.sorted_weights``): the same sums in the same order.
-Faces outside the grid are skipped.
+step's sort of the same points stored (``binning.sorted_weights``), ``interpolate_weighted`` (the
+CPU's) those of ``delta.point_weights``: the same sums in the same order. Faces outside the grid are
+skipped.
 """
 
 from typing import Any
@@ -11,7 +12,7 @@ import warp as wp
 
 from ._overloads import declare_point_overloads
 from .binning import window_corner
-from .delta import PointGrid, component, pick, point_stencil_in, support_of
+from .delta import PointGrid, component, pick, point_stencil_in, stencil_inside, stored_weights, support_of
 
 
 @wp.func
@@ -98,4 +99,57 @@ def interpolate(
     out[p][a] = total
 
 
-declare_point_overloads(interpolate, interpolate_sorted)
+@wp.func
+def stencil_sum(q: wp.array3d(dtype=Any), start: wp.vec3i, wx: Any, wy: Any, wz: Any, width: int):
+    """``interpolate``'s sum for one component from its stencil, over the faces in the grid (the
+    stencil's ranges clipped once), each row of faces along z a 1-D view."""
+    total = q.dtype(0.0)
+    k_lo = -start[2]
+    k_hi = q.shape[2] - start[2]
+    for di in range(wp.max(0, -start[0]), wp.min(width, q.shape[0] - start[0])):
+        for dj in range(wp.max(0, -start[1]), wp.min(width, q.shape[1] - start[1])):
+            w = wx[di] * wy[dj]
+            row = q[start[0] + di, start[1] + dj]
+            for m in range(5):  # unrolled: the z weights by constant index
+                if m < width and m >= k_lo and m < k_hi:
+                    total = total + row[start[2] + m] * (w * wz[m])
+    return total
+
+
+@wp.kernel
+def interpolate_weighted(
+    starts: wp.array2d(dtype=wp.vec3i),
+    weights: wp.array3d(dtype=Any),
+    grid: PointGrid,
+    u: wp.array3d(dtype=Any),
+    v: wp.array3d(dtype=Any),
+    w: wp.array3d(dtype=Any),
+    out: wp.array(dtype=Any),
+):
+    """``interpolate`` from the stencils of ``delta.point_weights`` (CPU): one thread a point, whose
+    three sums run in step where every stencil is inside the grid (three independent chains of
+    additions instead of one, each in ``interpolate``'s order). The faces of a zero weight are
+    added too (``interpolate`` skips them): a sum that starts at +0 is left the same by a +-0 term."""
+    p = wp.tid()
+    width = support_of(grid.kernel)
+    su, sv, sw = starts[p, 0], starts[p, 1], starts[p, 2]
+    wxu, wyu, wzu = stored_weights(weights, p, 0), stored_weights(weights, p, 1), stored_weights(weights, p, 2)
+    wxv, wyv, wzv = stored_weights(weights, p, 3), stored_weights(weights, p, 4), stored_weights(weights, p, 5)
+    wxw, wyw, wzw = stored_weights(weights, p, 6), stored_weights(weights, p, 7), stored_weights(weights, p, 8)
+    if stencil_inside(u, su, width) and stencil_inside(v, sv, width) and stencil_inside(w, sw, width):
+        tu, tv, tw = u.dtype(0.0), u.dtype(0.0), u.dtype(0.0)
+        for di in range(width):
+            for dj in range(width):
+                cu, cv, cw = wxu[di] * wyu[dj], wxv[di] * wyv[dj], wxw[di] * wyw[dj]
+                for m in range(5):  # unrolled: the z weights by constant index
+                    if m < width:
+                        tu = tu + u[su[0] + di, su[1] + dj, su[2] + m] * (cu * wzu[m])
+                        tv = tv + v[sv[0] + di, sv[1] + dj, sv[2] + m] * (cv * wzv[m])
+                        tw = tw + w[sw[0] + di, sw[1] + dj, sw[2] + m] * (cw * wzw[m])
+        out[p] = type(out[p])(tu, tv, tw)
+    else:
+        out[p] = type(out[p])(stencil_sum(u, su, wxu, wyu, wzu, width), stencil_sum(v, sv, wxv, wyv, wzv, width),
+                              stencil_sum(w, sw, wxw, wyw, wzw, width))
+
+
+declare_point_overloads(interpolate, interpolate_sorted, interpolate_weighted)

@@ -222,6 +222,33 @@ def mg_dense(inverse: wp.array2d(dtype=Any), rhs: wp.array(dtype=Any), out: wp.a
     wp.tile_store(out, wp.tile_sum(wp.tile(total)), offset=row)
 
 
+DENSE_ROWS_CPU = wp.constant(8)
+
+
+@wp.kernel
+def mg_dense_rows(inverse: wp.array2d(dtype=Any), rhs: wp.array(dtype=Any), out: wp.array(dtype=Any)):
+    """``mg_dense`` on the CPU (whose one lane a row sums the columns in order): one thread for
+    DENSE_ROWS_CPU rows, each summed in that order, all in step (independent chains of additions
+    instead of one). The inverse is symmetric to the last bit, so a column's entries of the rows,
+    inverse[col, first ..], are read where they lie side by side."""
+    first = wp.tid() * DENSE_ROWS_CPU
+    n = rhs.shape[0]
+    if first + DENSE_ROWS_CPU <= n:
+        total = wp.vector(length=DENSE_ROWS_CPU, dtype=rhs.dtype)
+        for col in range(n):
+            x = rhs[col]
+            for m in range(DENSE_ROWS_CPU):
+                total[m] = total[m] + inverse[col, first + m] * x
+        for m in range(DENSE_ROWS_CPU):
+            out[first + m] = total[m]
+    else:
+        for row in range(first, n):
+            tail = rhs.dtype(0.0)
+            for col in range(n):
+                tail = tail + inverse[col, row] * rhs[col]
+            out[row] = tail
+
+
 @wp.kernel
 def mg_prolong_smooth(rhs: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_c: wp.array(dtype=Any), n: wp.vec3i,
                       nc: wp.vec3i, wx: wp.array(dtype=Any), wy: wp.array(dtype=Any), wz: wp.array(dtype=Any),
@@ -307,4 +334,4 @@ def mg_prolong_smooth_fine(r: wp.array(dtype=Any), pre: wp.array(dtype=Any), up_
 
 
 declare_real_overloads(mg_cg_start, mg_cg_update, mg_presmooth, mg_cg_direction, mg_restrict_fine, mg_restrict,
-                       mg_dense, mg_prolong_smooth, mg_prolong_smooth_fine)
+                       mg_dense, mg_dense_rows, mg_prolong_smooth, mg_prolong_smooth_fine)

@@ -5,6 +5,8 @@
   column sums the points that reach them: no float atomics, float64 sums in a fixed order.
 - ``spread_chunked``: the sorted points, a chunk's contributions summed in registers, then one
   atomic add a face.
+- ``spread_weighted`` (the CPU's): ``spread``'s adds in its order, from the stencils that
+  ``delta.point_weights`` stored (which the interpolation at the same positions reads too).
 Faces outside the grid are skipped (the weight is dropped, as if the fluid there were at rest).
 """
 
@@ -14,7 +16,7 @@ import warp as wp
 
 from ._overloads import declare_point_overloads
 from .binning import BIN_PAD, window6, window_corner
-from .delta import PointGrid, component, d, pick, point_stencil_in, support_of
+from .delta import PointGrid, component, d, pick, point_stencil_in, stored_weights, support_of
 
 
 @wp.kernel
@@ -215,4 +217,44 @@ def spread_chunked(
         add_rows(acc, f, anchor, di, bins, 6)
 
 
-declare_point_overloads(spread, spread_gather, spread_chunked)
+@wp.func
+def spread_stencil(f: wp.array3d(dtype=Any), start: wp.vec3i, wx: Any, wy: Any, wz: Any, width: int, value: Any):
+    """``spread``'s adds for one component from its stencil, to the faces in the grid (the stencil's
+    ranges clipped once), each row of faces along z a 1-D view (one index product an access)."""
+    k_lo = -start[2]
+    k_hi = f.shape[2] - start[2]
+    for di in range(wp.max(0, -start[0]), wp.min(width, f.shape[0] - start[0])):
+        for dj in range(wp.max(0, -start[1]), wp.min(width, f.shape[1] - start[1])):
+            wxy = wx[di] * wy[dj]
+            row = f[start[0] + di, start[1] + dj]
+            for m in range(5):  # unrolled: the z weights by constant index
+                if m < width and m >= k_lo and m < k_hi:
+                    k = start[2] + m
+                    row[k] = row[k] + value * (wxy * wz[m])
+
+
+@wp.kernel
+def spread_weighted(
+    starts: wp.array2d(dtype=wp.vec3i),
+    weights: wp.array3d(dtype=Any),
+    forces: wp.array(dtype=Any),
+    grid: PointGrid,
+    f_u: wp.array3d(dtype=Any),
+    f_v: wp.array3d(dtype=Any),
+    f_w: wp.array3d(dtype=Any),
+):
+    """``spread`` from the stencils of ``delta.point_weights``, on the CPU only (its adds are plain
+    read-modify-writes: one thread at a time). One thread a point; every face array receives its
+    adds in ``spread``'s order (the points in turn), so the sums are the same bits."""
+    p = wp.tid()
+    width = support_of(grid.kernel)
+    inv_h3 = type(forces[p][0])(grid.inv_h * grid.inv_h * grid.inv_h)
+    spread_stencil(f_u, starts[p, 0], stored_weights(weights, p, 0), stored_weights(weights, p, 1),
+                   stored_weights(weights, p, 2), width, forces[p][0] * inv_h3)
+    spread_stencil(f_v, starts[p, 1], stored_weights(weights, p, 3), stored_weights(weights, p, 4),
+                   stored_weights(weights, p, 5), width, forces[p][1] * inv_h3)
+    spread_stencil(f_w, starts[p, 2], stored_weights(weights, p, 6), stored_weights(weights, p, 7),
+                   stored_weights(weights, p, 8), width, forces[p][2] * inv_h3)
+
+
+declare_point_overloads(spread, spread_gather, spread_chunked, spread_weighted)

@@ -198,6 +198,25 @@ def test_the_coarsest_product_summed_across_a_block_equals_numpy(device):
     assert np.abs(out.numpy() - reference).max() <= 1e-14 * np.abs(reference).max()
 
 
+@pytest.mark.parametrize("precision", [wp.float32, wp.float64])
+def test_the_cpu_coarsest_product_is_the_one_lane_sum_bit_for_bit(precision):
+    """``mg_dense_rows`` (the CPU's, rows in step) gives the bits of ``mg_dense`` as the CPU runs it
+    (one lane a row), on a level whose size is no multiple of DENSE_ROWS_CPU (the tail rows too)."""
+    fluid, lo, hi = _case("lumens")
+    mg = _solver("cpu", fluid, lo, hi, real=precision, rtol=1e-5).multigrid
+    n = mg.levels[-1].rhs.shape[0]
+    assert n % multigrid.mg.DENSE_ROWS_CPU != 0
+    rhs = wp.array(np.random.default_rng(3).standard_normal(n), dtype=precision, device="cpu")
+    rows, lanes = wp.zeros_like(rhs), wp.zeros_like(rhs)
+    wp.launch(multigrid.mg.mg_dense_rows, dim=-(-n // multigrid.mg.DENSE_ROWS_CPU), inputs=[mg.inverse, rhs, rows],
+              device="cpu")
+    wp.launch_tiled(multigrid.mg.mg_dense, dim=[n], inputs=[mg.inverse, rhs, lanes], block_dim=multigrid.DENSE_BLOCK,
+                    device="cpu")
+    assert rows.numpy().tobytes() == lanes.numpy().tobytes()
+    reference = mg.inverse.numpy().astype(np.float64) @ rhs.numpy().astype(np.float64)
+    assert np.abs(rows.numpy() - reference).max() <= (1e-14 if precision == wp.float64 else 1e-5) * np.abs(reference).max()
+
+
 @pytest.mark.parametrize("name", ["lumens", "solid", "singular"])
 def test_multigrid_cg_equals_the_direct_solve(device, name):
     fluid, lo, hi = _case(name)
@@ -339,8 +358,9 @@ def test_bench_only_poisson_times_both_preconditioners_on_a_scene(tmp_path):
     assert set(rows) - set(launches) == {"copy", "cg_iteration", "pressure_solve", "cg_iteration_mg",
                                          "pressure_solve_mg"}
     # each launch of a multigrid iteration timed alone: 20 x 20 x 40 > 10 x 10 x 20 > 5 x 5 x 10
+    dense = "mg_dense" if report["device"] != "CPU" else "mg_dense_rows"
     assert [rows[name]["note"].split()[0] for name in launches] == [
-        "cg_apply", "mg_cg_update", "mg_restrict_fine", "mg_restrict", "mg_dense", "mg_prolong_smooth",
+        "cg_apply", "mg_cg_update", "mg_restrict_fine", "mg_restrict", dense, "mg_prolong_smooth",
         "mg_prolong_smooth_fine", "mg_cg_direction"]
     assert all(rows[name]["ms"] > 0.0 for name in launches)
     iterations = {name: int(re.search(r"(\d+) iterations$", rows[name]["note"])[1])

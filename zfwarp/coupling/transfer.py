@@ -31,7 +31,12 @@ class IBCoupling:
     ``spreading``: ``atomic`` (one thread per point and component, 125 atomic adds with IB_5),
     ``chunked`` (the points sorted into cells each call, a chunk's contributions summed in registers:
     one atomic a face of the chunk's window) or ``gather`` (the sorted points, then one thread per
-    run of faces of a column sums the points that reach them: no float atomics, float64 sums)."""
+    run of faces of a column sums the points that reach them: no float atomics, float64 sums).
+
+    On the CPU, atomic spreading and the interpolations without a sort run from each point's
+    stencils stored once (``weigh``): one thread a point with its three components in step, the
+    same sums in the same order as the kernels that evaluate the delta function, which the GPU
+    keeps (its threads are (component, point) pairs)."""
 
     SPREADING = ("atomic", "chunked", "gather")
 
@@ -49,30 +54,73 @@ class IBCoupling:
         kinds = {"chunked": ChunkedSpreading, "gather": GatherSpreading}
         self.sorted_spreading = (kinds[spreading](grid, self.point_grid, device, self.launches)
                                  if spreading in kinds else None)
+        self.weighted = spreading == "atomic" and not wp.get_device(device).is_cuda
+        self._weights = {}
+
+    def stencils(self, positions: wp.array) -> "PointSort | PointWeights | None":
+        """What the spreading and the interpolation at ``positions`` can share: the sort of a sorted
+        spreading, the stored stencils on the CPU (``weigh``), else None."""
+        if self.sorted_spreading is not None:
+            return self.sort(positions)
+        return self.weigh(positions) if self.weighted else None
+
+    def weigh(self, positions: wp.array) -> "PointWeights":
+        """Each point's stencils (``delta.point_weights``), into arrays kept for the next call with
+        as many points."""
+        n = positions.shape[0]
+        real = CellSort.REAL[positions.dtype]
+        if (n, real) not in self._weights:
+            self._weights[n, real] = PointWeights(wp.zeros((n, 3), dtype=wp.vec3i, device=self.device),
+                                                  wp.zeros((n, 9, 5), dtype=real, device=self.device))
+        weights = self._weights[n, real]
+        self.launches.launch(delta.point_weights, n, [positions, self.point_grid, weights.starts, weights.weights])
+        return weights
 
     def sort(self, positions: wp.array) -> "PointSort | None":
         """The points in cell order with their weights, for the sorted spreadings (None with
         ``atomic``): one sort serves the spreading and the interpolations at the same positions."""
         return None if self.sorted_spreading is None else self.sorted_spreading.cells.sort(positions)
 
-    def spread(self, positions: wp.array, forces: wp.array, force_density, sort: "PointSort | None" = None) -> None:
-        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l); ``sort``: this
-        coupling's sort of the same positions (else a sorted spreading sorts them itself)."""
+    def spread(self, positions: wp.array, forces: wp.array, force_density,
+               stencils: "PointSort | PointWeights | None" = None) -> None:
+        """force_density (3 face arrays, dyn/cm^3) += sum_l F_l delta_h(x - X_l); ``stencils``: this
+        coupling's ``stencils`` of the same positions (else it makes them itself)."""
         if self.sorted_spreading is not None:
             if positions.shape[0]:
-                self.sorted_spreading.spread(sort or self.sort(positions), forces, force_density)
+                self.sorted_spreading.spread(stencils or self.sort(positions), forces, force_density)
+            return
+        if self.weighted:
+            weights = stencils or self.weigh(positions)
+            self.launches.launch(spread.spread_weighted, positions.shape[0],
+                                 [weights.starts, weights.weights, forces, self.point_grid, *force_density])
             return
         self.launches.launch(spread.spread, (3, positions.shape[0]), [positions, forces, self.point_grid, *force_density])
 
-    def interpolate(self, positions: wp.array, velocity, out: wp.array, sort: "PointSort | None" = None) -> None:
-        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with ``sort``
-        (of the same positions) from its weights, without evaluating the kernel again."""
-        if sort is not None:
-            self.launches.launch(interpolate.interpolate_sorted, (3, sort.count),
-                                 [sort.weights, sort.keys, sort.order, self.point_grid, *velocity, out])
+    def interpolate(self, positions: wp.array, velocity, out: wp.array,
+                    stencils: "PointSort | PointWeights | None" = None) -> None:
+        """out_l = sum_x u(x) delta_h(x - X_l) h^3 for the 3 face arrays ``velocity``; with
+        ``stencils`` (``stencils`` or ``sort`` of the same positions) from their weights, without
+        evaluating the kernel again."""
+        if isinstance(stencils, PointSort):
+            self.launches.launch(interpolate.interpolate_sorted, (3, stencils.count),
+                                 [stencils.weights, stencils.keys, stencils.order, self.point_grid, *velocity, out])
+            return
+        if self.weighted:
+            weights = stencils or self.weigh(positions)
+            self.launches.launch(interpolate.interpolate_weighted, positions.shape[0],
+                                 [weights.starts, weights.weights, self.point_grid, *velocity, out])
             return
         self.launches.launch(interpolate.interpolate, (3, positions.shape[0]),
                              [positions, self.point_grid, *velocity, out])
+
+
+@dataclass(frozen=True)
+class PointWeights:
+    """Each point's stencils (``IBCoupling.weigh``): the first face of each component's stencil
+    (n, 3) and its x, y, z weights (n, 9, 5: row 3 a + axis)."""
+
+    starts: wp.array
+    weights: wp.array
 
 
 @dataclass(frozen=True)

@@ -179,8 +179,12 @@ class MultigridPreconditioner:
                                                               fine.dirichlet, coarse.n, coarse.rhs, coarse.pre,
                                                               coarse.smooth]))
         last = levels[-1]
-        cmds.append(wp.launch_tiled(mg.mg_dense, dim=[last.rhs.shape[0]], inputs=[self.inverse, last.rhs, last.up],
-                                    block_dim=DENSE_BLOCK, device=device, record_cmd=record))
+        if wp.get_device(device).is_cuda:
+            cmds.append(wp.launch_tiled(mg.mg_dense, dim=[last.rhs.shape[0]], inputs=[self.inverse, last.rhs, last.up],
+                                        block_dim=DENSE_BLOCK, device=device, record_cmd=record))
+        else:
+            cmds.append(launch(mg.mg_dense_rows, -(-last.rhs.shape[0] // mg.DENSE_ROWS_CPU),
+                               [self.inverse, last.rhs, last.up]))
         for fine, coarse in zip(reversed(levels[:-1]), reversed(levels[1:])):
             cmds.append(launch(mg.mg_prolong_smooth, fine.shape, [fine.rhs, fine.pre, coarse.up, fine.n, coarse.n,
                                                                   fine.wx, fine.wy, fine.wz, fine.diag, fine.smooth,

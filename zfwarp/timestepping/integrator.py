@@ -64,10 +64,10 @@ class IBIntegrator:
             s.launches.launch(point_kernels.axpy_points, s.n_points, [x, self._u_start, r(0.5 * dt_s), self._half],
                               a=r(0.5 * dt_s))
             where = self._half
-        sort = c.sort(where) if s.n_points else None  # for a sorted spreading: its weights serve J too
-        c.spread(where, s.compute_forces(where), fluid.state.force, sort)
+        stencils = c.stencils(where) if s.n_points else None  # the spreading's, for J at the same points
+        c.spread(where, s.compute_forces(where), fluid.state.force, stencils)
         fluid.enqueue_step(dt_s)
-        c.interpolate(where, self._velocity_moved, self._u_step, sort)
+        c.interpolate(where, self._velocity_moved, self._u_step, stencils)
         s.launches.launch(point_kernels.axpy_points, s.n_points, [x, self._u_step, r(dt_s), x], a=r(dt_s))
 
     def account_step(self, dt_s: float) -> None:
