@@ -5,6 +5,10 @@ walls and the faces near the solid), one thread a face of the whole array; and t
 thread an entry of their list (``ghost_faces`` in zfwarp/fluid/solver.py). Two kernels, because
 one with both paths takes the ghost path's registers for every face, which limits how many threads
 the GPU keeps resident (docs/performance.md). Grid geometry and boundaries: ``mac.py``.
+
+On the CPU the listed faces take ``momentum_predict_listed`` instead of the ghost kernel: the faces
+each one's stencil reads, and their signs, found once (``ghost_stencil_table``, by the ghost
+kernel's own functions), so that a step reads them without the ghost path's branches.
 """
 
 from typing import Any
@@ -177,4 +181,124 @@ def momentum_predict_ghost(
     q_star[i, j, k] = value
 
 
-declare_real_overloads(momentum_predict, momentum_predict_ghost)
+# a row of ``ghost_stencil_table``: the face; its +/- neighbours along x, y, z; the 4 b-faces and the 4
+# c-faces of its transverse velocities; 1 where it is open (an unknown), else 0
+TABLE_FACE = wp.constant(0)
+TABLE_Q = wp.constant(1)
+TABLE_B = wp.constant(7)
+TABLE_C = wp.constant(11)
+TABLE_OPEN = wp.constant(15)
+TABLE_WIDTH = 16
+
+
+@wp.func
+def transverse_faces(index: wp.array3d(dtype=wp.float64), b: int, a: int, idx: wp.vec3i, n: wp.vec3i,
+                     table: wp.array2d(dtype=wp.int32), row: int, first: int):
+    """The four b-faces ``transverse_velocity`` samples, in its order, as table entries."""
+    up = shifted(idx, b, 1)
+    table[row, first] = int(sample(index, b, idx, n))
+    table[row, first + 1] = int(sample(index, b, shifted(idx, a, -1), n))
+    table[row, first + 2] = int(sample(index, b, up, n))
+    table[row, first + 3] = int(sample(index, b, shifted(up, a, -1), n))
+
+
+@wp.kernel
+def ghost_stencil_table(
+    faces: wp.array(dtype=wp.vec3i),
+    index_q: wp.array3d(dtype=wp.float64),
+    index_b: wp.array3d(dtype=wp.float64),
+    index_c: wp.array3d(dtype=wp.float64),
+    axes: FaceAxes,
+    box: Box,
+    table: wp.array2d(dtype=wp.int32),
+):
+    """Where the stencil of each listed a-face reads (``momentum_predict_listed``), found by
+    ``momentum_predict_ghost``'s functions (``sample``, ``is_solid_face``, ``is_open_face``) applied
+    to arrays holding each face's flat index + 1 (``index_q``, ``index_b``, ``index_c``: a-, b-, c-
+    faces): an entry is +-(flat index + 1), its sign the sign the value is read with; a solid
+    neighbour, read as minus the face itself, is -(the face's index + 1). One thread a listed face."""
+    t = wp.tid()
+    idx = faces[t]
+    a = axes.a
+    n = box.n
+    centre = flat_index(idx[0], idx[1], idx[2], axes.strides_a)
+    table[t, TABLE_FACE] = centre
+    table[t, TABLE_OPEN] = wp.where(is_open_face(a, idx[0], idx[1], idx[2], n, box.lumen_lo, box.lumen_hi,
+                                                 box.flags), 1, 0)
+    for d in range(3):
+        plus = int(sample(index_q, a, shifted(idx, d, 1), n))
+        minus = int(sample(index_q, a, shifted(idx, d, -1), n))
+        if d != a:
+            if is_solid_face(a, idx[0] + unit(d, 0), idx[1] + unit(d, 1), idx[2] + unit(d, 2), n, box.flags):
+                plus = -(centre + 1)
+            if is_solid_face(a, idx[0] - unit(d, 0), idx[1] - unit(d, 1), idx[2] - unit(d, 2), n, box.flags):
+                minus = -(centre + 1)
+        table[t, TABLE_Q + 2 * d] = plus
+        table[t, TABLE_Q + 2 * d + 1] = minus
+    transverse_faces(index_b, axes.b, a, idx, n, table, t, TABLE_B)
+    transverse_faces(index_c, axes.c, a, idx, n, table, t, TABLE_C)
+
+
+@wp.func
+def listed(q: wp.array(dtype=Any), entry: int):
+    """The value a table entry names: sign * q[face], as ``sample`` forms it."""
+    sign = q.dtype(1.0)
+    if entry < 0:
+        sign = -sign
+    return sign * q[wp.abs(entry) - 1]
+
+
+@wp.func
+def listed_transverse(q: wp.array(dtype=Any), table: wp.array2d(dtype=wp.int32), row: int, first: int):
+    """``transverse_velocity`` from the four entries from ``first``, in its order of additions."""
+    s = listed(q, table[row, first]) + listed(q, table[row, first + 1])
+    s = s + listed(q, table[row, first + 2]) + listed(q, table[row, first + 3])
+    return s * type(s)(0.25)
+
+
+@wp.kernel
+def momentum_predict_listed(
+    table: wp.array2d(dtype=wp.int32),
+    q: wp.array(dtype=Any),
+    qb: wp.array(dtype=Any),
+    qc: wp.array(dtype=Any),
+    axes: FaceAxes,
+    box: Box,
+    force: wp.array(dtype=Any),
+    damping: wp.array(dtype=Any),
+    adv_prev: wp.array(dtype=Any),
+    step: FluidStep,
+    q_star: wp.array(dtype=Any),
+):
+    """``momentum_predict_ghost`` at the faces of ``ghost_stencil_table``'s rows (the CPU's): the
+    values its stencil reads from their entries, the same additions in the same order, so the same
+    bits. Flat arrays of ``momentum_predict``'s layout; one thread a row."""
+    t = wp.tid()
+    e = table[t, TABLE_FACE]
+    if table[t, TABLE_OPEN] == 0:
+        q_star[e] = q.dtype(0.0)
+        return
+    q0 = q[e]
+    lap = type(q0)(-6.0) * q0
+    adv = type(q0)(0.0)
+    vb = listed_transverse(qb, table, t, TABLE_B)
+    vc = listed_transverse(qc, table, t, TABLE_C)
+    for d in range(3):
+        qp = listed(q, table[t, TABLE_Q + 2 * d])
+        qm = listed(q, table[t, TABLE_Q + 2 * d + 1])
+        lap = lap + qp + qm
+        vel = q0
+        if d == axes.b:
+            vel = vb
+        elif d == axes.c:
+            vel = vc
+        adv = adv + vel * (qp - qm)
+    kd = q.dtype(0.0)
+    if box.damped != 0:
+        kd = damping[e]
+    value, adv = momentum_update(q0, lap, adv, force[e], kd, box.damped, adv_prev[e], step)
+    adv_prev[e] = adv
+    q_star[e] = value
+
+
+declare_real_overloads(momentum_predict, momentum_predict_ghost, momentum_predict_listed)

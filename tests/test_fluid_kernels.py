@@ -145,6 +145,52 @@ def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_
         assert {tuple(f) for f in ghost_faces(cell_flags(fluid), a)} == expected, a
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_the_cpu_listed_momentum_faces_are_the_ghost_kernel_bit_for_bit(precision):
+    """``momentum_predict_listed`` (the CPU's, from ``ghost_stencil_table``) gives the bits of
+    ``momentum_predict_ghost`` at every listed face, in a box with solid cells, disc lumens at both
+    ends and damping, from a random velocity field (the first step's weights and a later one's)."""
+    from zfwarp.fluid.boundary import cell_flags
+    from zfwarp.fluid.solver import AXES
+    from zfwarp.kernels import momentum
+
+    fluid = np.ones(GRID.shape, dtype=bool)
+    fluid[0, :3] = fluid[4:, 5:, 2:6] = False
+    lo, hi = _lumens()
+    rng = np.random.default_rng(5)
+    damping = tuple(rng.uniform(0.0, 50.0, GRID.face_shape(a)) for a in range(3))
+    solver = FluidSolver(GRID, FluidBoundary(lo & fluid[:, :, 0], hi & fluid[:, :, -1], flags=cell_flags(fluid),
+                                             damping=damping), 1.0, 0.04, precision, "cpu",
+                         PressureSolverConfig(rtol=1e-6))
+    assert solver._ghost_tables is not None
+    for a, q in enumerate(solver.state.velocity):
+        q.assign(rng.standard_normal(q.shape).astype(solver.np_real))
+        solver.state.force[a].assign(rng.standard_normal(q.shape).astype(solver.np_real))
+        solver._adv_prev[a].assign(rng.standard_normal(q.shape).astype(solver.np_real))
+    q = solver.state.velocity
+    for weights in ((1.0, 0.0), (1.5, -0.5)):
+        step = solver.fluid_step(1.0e-5, weights)
+        for a, b, c in AXES:
+            outputs = {}
+            for name in ("ghost", "listed"):
+                adv, q_star = wp.clone(solver._adv_prev[a]), wp.full(q[a].shape, 7.0, dtype=solver.real, device="cpu")
+                if name == "ghost":
+                    faces = solver._ghost_faces[a]
+                    wp.launch(momentum.momentum_predict_ghost, dim=faces.shape[0], device="cpu",
+                              inputs=[faces, q[a], q[b], q[c], solver._face_axes(a, b, c), solver.box,
+                                      solver.state.force[a], solver._damping[a], adv, step, q_star])
+                else:
+                    table = solver._ghost_tables[a]
+                    wp.launch(momentum.momentum_predict_listed, dim=table.shape[0], device="cpu",
+                              inputs=[table, q[a].flatten(), q[b].flatten(), q[c].flatten(),
+                                      solver._face_axes(a, b, c), solver.box, solver.state.force[a].flatten(),
+                                      solver._damping[a].flatten(), adv.flatten(), step, q_star.flatten()])
+                outputs[name] = (adv.numpy(), q_star.numpy())
+            (adv_g, star_g), (adv_l, star_l) = outputs["ghost"], outputs["listed"]
+            assert (star_g != 7.0).sum() == solver._ghost_faces[a].shape[0] > 0  # every listed face written
+            assert star_g.tobytes() == star_l.tobytes() and adv_g.tobytes() == adv_l.tobytes(), (a, weights)
+
+
 @pytest.mark.parametrize("block, blocks", [(1, 1), (64, 1), (16, 3)])
 def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block, blocks):
     """kernels/fluxes.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a

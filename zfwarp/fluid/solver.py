@@ -186,21 +186,41 @@ class FluidSolver:
         placeholder = self.fluid_step(1.0)
         flags = self.flags.numpy()
         self._ghost_faces = [wp.array(ghost_faces(flags, a), dtype=wp.vec3i, device=self.device) for a in range(3)]
+        # on the CPU the listed faces read their stencils from tables (kernels/momentum.py)
+        self._ghost_tables = None if wp.get_device(self.device).is_cuda else self._stencil_tables()
         self._momentum = []
         flat = lambda arrays: [x.flatten() for x in arrays]  # noqa: E731  (views: the interior kernels index flat)
         for a, b, c in AXES:
             axes = self._face_axes(a, b, c)
             interior = [*flat((q[a], q[b], q[c])), axes, box, *flat((state.force[a], self._damping[a])),
                         self._adv_prev[a].flatten(), placeholder, self._q_star[a].flatten()]
-            ghost = [self._ghost_faces[a], q[a], q[b], q[c], axes, box, state.force[a], self._damping[a],
-                     self._adv_prev[a], placeholder, self._q_star[a]]
             self._momentum.append(wp.launch(momentum.momentum_predict, dim=self.grid.face_shape(a),
                                             device=self.device, record_cmd=True, inputs=interior))
-            self._momentum.append(wp.launch(momentum.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
-                                            device=self.device, record_cmd=True, inputs=ghost))
+            if self._ghost_tables is None:
+                ghost = [self._ghost_faces[a], q[a], q[b], q[c], axes, box, state.force[a], self._damping[a],
+                         self._adv_prev[a], placeholder, self._q_star[a]]
+                self._momentum.append(wp.launch(momentum.momentum_predict_ghost, dim=self._ghost_faces[a].shape[0],
+                                                device=self.device, record_cmd=True, inputs=ghost))
+            else:
+                table = self._ghost_tables[a]
+                self._momentum.append(wp.launch(momentum.momentum_predict_listed, dim=table.shape[0],
+                                                device=self.device, record_cmd=True, inputs=[table, *interior]))
         self._rhs = wp.launch(projection.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
                               inputs=[*flat(self._q_star), box, placeholder, self.lumen_pressure, self.poisson.rhs])
         self._record_projection()
+
+    def _stencil_tables(self) -> list[wp.array]:
+        """Each component's ``momentum.ghost_stencil_table`` of its listed faces."""
+        index = [wp.array(np.arange(1, np.prod(self.grid.face_shape(a)) + 1, dtype=np.float64).reshape(
+            self.grid.face_shape(a)), dtype=wp.float64, device=self.device) for a in range(3)]
+        tables = []
+        for a, b, c in AXES:
+            faces = self._ghost_faces[a]
+            table = wp.zeros((faces.shape[0], momentum.TABLE_WIDTH), dtype=wp.int32, device=self.device)
+            wp.launch(momentum.ghost_stencil_table, dim=faces.shape[0], device=self.device,
+                      inputs=[faces, index[a], index[b], index[c], self._face_axes(a, b, c), self.box, table])
+            tables.append(table)
+        return tables
 
     def _record_projection(self) -> None:
         mean = self.step_mean_velocity or (wp.zeros(1, dtype=self.real, device=self.device),) * 3
