@@ -115,7 +115,7 @@ def mechanics_load_png(path: Path, closed: dict, reading: dict, title: str) -> N
     import matplotlib.pyplot as plt
     table = closed["closed_phase"]
     t_ms, load = np.asarray(table["t_s"]) * 1e3, np.asarray(table["load_mmhg"])
-    fig, axes = plt.subplots(len(MECHANICS), len(DIRECTIONS), figsize=(8, 8), sharex=True)
+    fig, axes = plt.subplots(len(MECHANICS), len(DIRECTIONS), figsize=(9, 8.5), sharex=True, layout="constrained")
     for row, (key, name, unit) in enumerate(MECHANICS):
         for col, (direction, d) in enumerate(DIRECTIONS):
             ax = axes[row, col]
@@ -124,14 +124,14 @@ def mechanics_load_png(path: Path, closed: dict, reading: dict, title: str) -> N
             ax.plot(load, table[mean], color="0.7", lw=0.6, zorder=0)
             ax.plot([reading["load_mmhg"]], [reading[mean]], "o", mfc="none", mec="tab:red", ms=10,
                     label=f"reported, t = {reading['t_s'] * 1e3:.1f} ms")
-            ax.set_ylabel(f"{direction[:4]}. {name}{unit}", fontsize=8)
+            ax.set_ylabel(f"{'circ.' if d == 'circ' else d} {name}{unit}", fontsize=8)
             ax.grid(alpha=0.3)
             if row == len(MECHANICS) - 1:
                 ax.set_xlabel("P_Ao - P_V (mmHg)")
     axes[0, 0].legend(fontsize=7)
     fig.colorbar(dots, ax=axes, label="t (ms)", shrink=0.6)
-    fig.suptitle(f"{title}: leaflet means (layer {closed['layer']}) over the closed phase\n{reading['rule']}",
-                 fontsize=9)
+    fig.suptitle(f"{title}: leaflet means (layer {closed['layer']}) against the closing load, closed phase\n"
+                 f"reported: {reading['rule'].replace(' (', chr(10) + '(', 1)}", fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
