@@ -151,6 +151,38 @@ def momentum_predict(
 
 
 @wp.kernel
+def momentum_predict_columns(
+    q: wp.array(dtype=Any),
+    qb: wp.array(dtype=Any),
+    qc: wp.array(dtype=Any),
+    axes: FaceAxes,
+    box: Box,
+    force: wp.array(dtype=Any),
+    damping: wp.array(dtype=Any),
+    adv_prev: wp.array(dtype=Any),
+    step: FluidStep,
+    q_star: wp.array(dtype=Any),
+    depth: int,
+):
+    """``momentum_predict`` on the CPU, its statements a column of ``depth`` a-faces along z at a
+    time: a CPU thread's 3-D index costs three 64-bit divisions, then paid a column, not a face
+    (the GPU keeps ``momentum_predict``, one thread a face)."""
+    i, j = wp.tid()
+    a = axes.a
+    for k in range(depth):
+        if reads_no_ghost(a, i, j, k, box.n) and not near_solid_interior(a, i, j, k, box.flags):
+            lap, adv = advect_diffuse_interior(q, qb, qc, a, axes.b, axes.c, i, j, k, axes.strides_a,
+                                               axes.strides_b, axes.strides_c)
+            e = flat_index(i, j, k, axes.strides_a)
+            kd = q.dtype(0.0)
+            if box.damped != 0:
+                kd = damping[e]
+            value, adv = momentum_update(q[e], lap, adv, force[e], kd, box.damped, adv_prev[e], step)
+            adv_prev[e] = adv
+            q_star[e] = value
+
+
+@wp.kernel
 def momentum_predict_ghost(
     faces: wp.array(dtype=wp.vec3i),
     q: wp.array3d(dtype=Any),
@@ -301,4 +333,4 @@ def momentum_predict_listed(
     q_star[e] = value
 
 
-declare_real_overloads(momentum_predict, momentum_predict_ghost, momentum_predict_listed)
+declare_real_overloads(momentum_predict, momentum_predict_columns, momentum_predict_ghost, momentum_predict_listed)

@@ -191,6 +191,55 @@ def test_the_cpu_listed_momentum_faces_are_the_ghost_kernel_bit_for_bit(precisio
             assert star_g.tobytes() == star_l.tobytes() and adv_g.tobytes() == adv_l.tobytes(), (a, weights)
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_the_cpu_column_kernels_are_the_per_face_kernels_bit_for_bit(precision):
+    """The CPU's ``*_columns`` kernels (a column along z a thread) give the bits of the kernels the
+    GPU runs (a face or cell a thread): the predictor (with damping), the Poisson right-hand side
+    and the projection (keeping the step's mean), from random fields in a box with solid cells and
+    lumens."""
+    from zfwarp.fluid.boundary import cell_flags
+    from zfwarp.fluid.solver import AXES
+    from zfwarp.kernels import momentum, projection
+
+    fluid = np.ones(GRID.shape, dtype=bool)
+    fluid[0, :3] = fluid[4:, 5:, 2:6] = False
+    lo, hi = _lumens()
+    rng = np.random.default_rng(6)
+    damping = tuple(rng.uniform(0.0, 50.0, GRID.face_shape(a)) for a in range(3))
+    solver = FluidSolver(GRID, FluidBoundary(lo & fluid[:, :, 0], hi & fluid[:, :, -1], flags=cell_flags(fluid),
+                                             damping=damping), 1.0, 0.04, precision, "cpu",
+                         PressureSolverConfig(rtol=1e-6))
+    random = lambda shape: wp.array(rng.standard_normal(shape).astype(solver.np_real), device="cpu")  # noqa: E731
+    q = [random(GRID.face_shape(a)).flatten() for a in range(3)]
+    step = solver.fluid_step(1.0e-5, (1.5, -0.5))
+    lumen_pressure = wp.array(np.array([3.0, -2.0], dtype=solver.np_real), device="cpu")
+    p = random(GRID.n_cells)
+
+    def both(kernel, columns, shape, inputs, outputs):
+        """The outputs (indices into ``inputs``) of the two kernels, each from copies of them."""
+        results = []
+        for which, dim, extra in ((kernel, shape, []), (columns, shape[:2], [shape[2]])):
+            args = [wp.clone(x) if n in outputs else x for n, x in enumerate(inputs)]
+            wp.launch(which, dim=dim, device="cpu", inputs=args + extra)
+            results.append([args[n].numpy().tobytes() for n in outputs])
+        return results
+
+    for a, b, c in AXES:
+        axes = solver._face_axes(a, b, c)
+        force, adv_prev = random(q[a].shape), random(q[a].shape)
+        per_face, per_column = both(momentum.momentum_predict, momentum.momentum_predict_columns, GRID.face_shape(a),
+                                    [q[a], q[b], q[c], axes, solver.box, force, solver._damping[a].flatten(), adv_prev,
+                                     step, wp.zeros_like(q[a])], outputs=(7, 9))
+        assert per_face == per_column, a
+        per_face, per_column = both(projection.project, projection.project_columns, GRID.face_shape(a),
+                                    [random(q[a].shape), axes, solver.box, p, lumen_pressure, step, 1,
+                                     wp.zeros_like(q[a]), q[a]], outputs=(7, 8))
+        assert per_face == per_column, a
+    per_cell, per_column = both(projection.pressure_rhs, projection.pressure_rhs_columns, GRID.shape,
+                                [*q, solver.box, step, lumen_pressure, wp.zeros_like(p)], outputs=(6,))
+    assert per_cell == per_column
+
+
 @pytest.mark.parametrize("block, blocks", [(1, 1), (64, 1), (16, 3)])
 def test_plane_fluxes_are_the_masked_sums_of_w_added_to_the_running_sums(block, blocks):
     """kernels/fluxes.py z_plane_fluxes against numpy (float64): three planes and masks, each thread of a

@@ -194,8 +194,8 @@ class FluidSolver:
             axes = self._face_axes(a, b, c)
             interior = [*flat((q[a], q[b], q[c])), axes, box, *flat((state.force[a], self._damping[a])),
                         self._adv_prev[a].flatten(), placeholder, self._q_star[a].flatten()]
-            self._momentum.append(wp.launch(momentum.momentum_predict, dim=self.grid.face_shape(a),
-                                            device=self.device, record_cmd=True, inputs=interior))
+            self._momentum.append(self._cell_launch(momentum.momentum_predict, momentum.momentum_predict_columns,
+                                                    self.grid.face_shape(a), interior))
             if self._ghost_tables is None:
                 ghost = [self._ghost_faces[a], q[a], q[b], q[c], axes, box, state.force[a], self._damping[a],
                          self._adv_prev[a], placeholder, self._q_star[a]]
@@ -205,9 +205,17 @@ class FluidSolver:
                 table = self._ghost_tables[a]
                 self._momentum.append(wp.launch(momentum.momentum_predict_listed, dim=table.shape[0],
                                                 device=self.device, record_cmd=True, inputs=[table, *interior]))
-        self._rhs = wp.launch(projection.pressure_rhs, dim=self.grid.shape, device=self.device, record_cmd=True,
-                              inputs=[*flat(self._q_star), box, placeholder, self.lumen_pressure, self.poisson.rhs])
+        self._rhs = self._cell_launch(projection.pressure_rhs, projection.pressure_rhs_columns, self.grid.shape,
+                                      [*flat(self._q_star), box, placeholder, self.lumen_pressure, self.poisson.rhs])
         self._record_projection()
+
+    def _cell_launch(self, kernel, columns, shape, inputs: list) -> wp.Launch:
+        """The recorded launch of a kernel over the cells or faces of ``shape``: on CUDA one thread
+        each; on the CPU its ``columns`` twin, one thread a column along z (the column's length its
+        last argument)."""
+        if wp.get_device(self.device).is_cuda:
+            return wp.launch(kernel, dim=shape, device=self.device, record_cmd=True, inputs=inputs)
+        return wp.launch(columns, dim=shape[:2], device=self.device, record_cmd=True, inputs=inputs + [shape[2]])
 
     def _stencil_tables(self) -> list[wp.array]:
         """Each component's ``momentum.ghost_stencil_table`` of its listed faces."""
@@ -225,10 +233,10 @@ class FluidSolver:
     def _record_projection(self) -> None:
         mean = self.step_mean_velocity or (wp.zeros(1, dtype=self.real, device=self.device),) * 3
         self._project = [
-            wp.launch(projection.project, dim=self.grid.face_shape(a), device=self.device, record_cmd=True,
-                      inputs=[self._q_star[a].flatten(), self._face_axes(*AXES[a]), self.box, self.poisson.solution,
-                              self.lumen_pressure, self.fluid_step(1.0), int(self.step_mean_velocity is not None),
-                              mean[a].flatten(), self.state.velocity[a].flatten()])
+            self._cell_launch(projection.project, projection.project_columns, self.grid.face_shape(a),
+                              [self._q_star[a].flatten(), self._face_axes(*AXES[a]), self.box, self.poisson.solution,
+                               self.lumen_pressure, self.fluid_step(1.0), int(self.step_mean_velocity is not None),
+                               mean[a].flatten(), self.state.velocity[a].flatten()])
             for a in range(3)]
         self._step_scalars = None
 
