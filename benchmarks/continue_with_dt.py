@@ -43,7 +43,8 @@ def main() -> int:
     scene = dataclasses.replace(scene, time=dataclasses.replace(scene.time, dt_s=args.dt))
     if args.viscosity_poise is not None:
         scene = dataclasses.replace(scene, fluid=dataclasses.replace(scene.fluid, viscosity_poise=args.viscosity_poise))
-    sim = FSIModel(scene, args.device, load_h5(args.checkpoint.parent / "model.h5"), graph=False)
+    sim = FSIModel.from_scene(scene, device=args.device, structure=load_h5(args.checkpoint.parent / "model.h5"),
+                              graph=False)
     sim.load_state_dict({**saved.arrays, **saved.scalars})
     print(f"from t = {sim.time_s:.6f} s with dt = {args.dt:g} s to {args.until:g} s, viscosity "
           f"{scene.fluid.viscosity_poise:g} P")

@@ -37,7 +37,8 @@ def run(args) -> int:
     else:
         model = build_valve(scene.valve, scene.tube, scene_hash=scene.hash).model
         save_h5(model, args.model)
-    sim = FSIModel(scene, args.device, model, graph={"auto": None, "on": True, "off": False}[args.graph])
+    sim = FSIModel.from_scene(scene, device=args.device, structure=model,
+                              graph={"auto": None, "on": True, "off": False}[args.graph])
     start = sim.positions_numpy()
     started = time.perf_counter()
     iterations = [sim.step().cg_iterations for _ in range(args.steps)]

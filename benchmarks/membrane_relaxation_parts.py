@@ -20,8 +20,9 @@ import numpy as np
 
 from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.structure.body import IBStructure
+from zfwarp.structure.builders.membrane import enclosed_volume_cm3
 from zfwarp.timestepping.integrator import IBIntegrator
-from zfwarp.verification.ib_problems import (MU_POISE, SIGMA_DYN_CM, closed_box, enclosed_volume, icosphere_level,
+from zfwarp.verification.ib_problems import (MU_POISE, SIGMA_DYN_CM, closed_box, icosphere_level,
                                              network_equilibrium, sphere_membrane)
 
 WIDTH_CM = 1.0e-2
@@ -35,9 +36,9 @@ def run(n: int, fraction: float, spacing_h: float) -> dict:
     fluid = closed_box(n, WIDTH_CM, dt, "float64", "cpu", 1e-10)
     centre = np.full(3, WIDTH_CM / 2)
     body, tri = sphere_membrane(centre, RADIUS_CM, spacing_h * h, SIGMA_DYN_CM)
-    volume_sphere = enclosed_volume(body.points_cm, tri)
+    volume_sphere = enclosed_volume_cm3(body.points_cm, tri)
     body.points_cm = centre + (body.points_cm - centre) * np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
-    volume0 = enclosed_volume(body.points_cm, tri)
+    volume0 = enclosed_volume_cm3(body.points_cm, tri)
     radius_exact = RADIUS_CM * (volume0 / volume_sphere) ** (1.0 / 3.0)
     integrator = IBIntegrator(fluid, IBStructure(body, "float64", "cpu"), IBCoupling(fluid.grid, "IB_4", "cpu"))
     steps = int(round(T_END_S / dt))
@@ -48,11 +49,12 @@ def run(n: int, fraction: float, spacing_h: float) -> dict:
         if step % every == 0 or step == steps:
             x = integrator.positions_numpy()
             extent = x.max(axis=0) - x.min(axis=0)
-            series.append((step * dt, enclosed_volume(x, tri) / volume0 - 1.0, extent[0] / min(extent[1], extent[2])))
+            series.append((step * dt, enclosed_volume_cm3(x, tri) / volume0 - 1.0,
+                           extent[0] / min(extent[1], extent[2])))
     distance = np.linalg.norm(x - x.mean(axis=0), axis=1)
     return {"n": n, "dt_fraction": fraction, "spacing_h": spacing_h, "points": len(x), "steps": steps, "dt_s": dt,
             "radius_error": distance.mean() / radius_exact - 1.0,
-            "volume_change": enclosed_volume(x, tri) / volume0 - 1.0,
+            "volume_change": enclosed_volume_cm3(x, tri) / volume0 - 1.0,
             "aspect": series[-1][2], "level": icosphere_level(RADIUS_CM, spacing_h * h),
             "series_t_volume_aspect": series}
 

@@ -90,7 +90,7 @@ def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[li
     """The launched step's device activities from ``state``, summed by name, per step, largest first;
     the mean CG iterations of those steps; and the steps' wall time a step (ms), which holds the
     activities (on the CPU, each timed alone) and the host's work between them."""
-    sim = FSIModel(scene, device, model, graph=False)
+    sim = FSIModel.from_scene(scene, device=device, structure=model, graph=False)
     sim.load_state_dict(state)
     # one step untimed: on the CPU the first touches of the new simulation's pages are a cost of
     # its first step alone (~35 ms of memsets in the coarse scene's, against 0.7 ms after)
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     out = {"scene": scene.name, "device": wp.get_device(args.device).name, "steps": args.steps,
            "outlet_every_steps": scene.outlet.update_every_steps if scene.outlet is not None else 1}
 
-    sim = FSIModel(scene, args.device, model)
+    sim = FSIModel.from_scene(scene, device=args.device, structure=model)
     poisson = sim.fluid.poisson
     # room in the solve log for the replays below (before any graph is captured: they write to it)
     poisson.set_log_capacity(max(args.steps, sim.outlet_every_steps))

@@ -2,20 +2,19 @@
 
     python examples/capsule_in_box.py [STEPS]
 
-A closed membrane of springs under tension (an icosphere stretched 1.3 times along x at the same
-volume) relaxes toward a sphere in fluid at rest; every 50 steps the run prints its aspect ratio,
+A closed membrane of springs under tension (the ellipsoid builder's: a sphere stretched 1.3 times
+along x at the same volume) relaxes toward a sphere in fluid at rest; every 50 steps the run prints its aspect ratio,
 which falls toward 1, and its enclosed volume, which the incompressible fluid keeps.
 """
 
 import sys
 
-import numpy as np
-
 import zfwarp
-from zfwarp.verification.ib_problems import enclosed_volume, sphere_membrane
+from zfwarp.structure.builders.membrane import enclosed_volume_cm3
 
 n, width = 24, 1.0e-2  # cells across the box, box width (cm)
 h = width / n
+radius = 0.3 * width
 scene = zfwarp.scene_from_dict({
     "name": "capsule", "precision": "float64",
     "grid": {"cells": [n, n, n], "h_cm": h},
@@ -24,19 +23,20 @@ scene = zfwarp.scene_from_dict({
     "pressure_solver": {"rtol": 1e-10, "max_iterations": 5000},
     "boundary": {"inlet": {"shape": "none"}, "outlet": {"shape": "none"}},  # a closed box
     "ib": {"delta": "IB_4"},
+    "structure": {"builder": "ellipsoid", "ellipsoid": {  # the sphere stretched 1.3 times along x, same volume
+        "center_cm": [width / 2] * 3, "semi_axes_cm": [radius * 1.3, radius * 1.3 ** -0.5, radius * 1.3 ** -0.5],
+        "tension_dyn_cm": 10.0}},
 })
-centre = np.full(3, width / 2)
-body, triangles = sphere_membrane(centre, 0.3 * width, 0.5 * h, sigma_dyn_cm=10.0)
-body.points_cm = centre + (body.points_cm - centre) * np.array([1.3, 1.3 ** -0.5, 1.3 ** -0.5])
-model = zfwarp.FSIModel(scene, "cpu", structure=body)
-volume0 = enclosed_volume(body.points_cm, triangles)
+model = zfwarp.FSIModel.from_scene(scene, device="cpu")
+triangles = model.structure_model.arrays["triangles"]
+volume0 = enclosed_volume_cm3(model.structure_model.points_cm, triangles)
 
 
 def shape(sim):
     x = sim.model.positions_numpy()
     extent = x.max(axis=0) - x.min(axis=0)
     print(f"step {sim.step:4d}  aspect ratio {extent[0] / extent[1]:.4f}  "
-          f"volume {enclosed_volume(x, triangles) / volume0 - 1:+.2e} relative")
+          f"volume {enclosed_volume_cm3(x, triangles) / volume0 - 1:+.2e} relative")
 
 
 steps = int(sys.argv[1]) if len(sys.argv) > 1 else 400

@@ -13,7 +13,7 @@ from zfwarp.config.device import resolve_device
 from zfwarp.config.scene import load_scene
 from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.verification.exact import duct_flow_rate
+from zfwarp.analysis.exact import duct_flow_rate
 
 scene = load_scene(Path(__file__).resolve().parent.parent / "configs" / "duct.toml")
 steps = int(sys.argv[1]) if len(sys.argv) > 1 else int(scene.time.end_time_s / scene.time.dt_s)

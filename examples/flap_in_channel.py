@@ -48,7 +48,7 @@ def flap(z_cm=0.1, width_cm=(0.01, 0.07), base_cm=0.01, rows=17, spring_dyn_cm=5
 def run(steps: int, report=print) -> np.ndarray:
     """Run ``steps`` steps; the top edge's mean displacement (cm) at every report."""
     structure = flap()
-    model = zfwarp.FSIModel(zfwarp.scene_from_dict(SCENE), "cpu", structure)
+    model = zfwarp.FSIModel.from_scene(zfwarp.scene_from_dict(SCENE), device="cpu", structure=structure)
     top, moved = structure.groups["top"], []
 
     def edge(sim):

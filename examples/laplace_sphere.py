@@ -21,8 +21,7 @@ SCENE = Path(__file__).resolve().parent / "sphere_membrane.toml"
 def pressure_jump(steps: int | None = None, device: str = "cpu") -> dict:
     """Run the scene; the measured jump, Laplace's and their relative difference."""
     scene = zfwarp.load_scene(SCENE)
-    structure, _ = zfwarp.scene_structure(scene)
-    model = zfwarp.FSIModel(scene, device, structure)
+    model = zfwarp.FSIModel.from_scene(scene, device=device)  # the sphere of its [structure] builder
     zfwarp.Simulation(model, stop_step=steps or model.steps_for(scene.time.end_time_s)).run()
     sphere, grid = scene.structure.sphere, model.fluid.grid
     r = np.sqrt(sum(np.meshgrid(*((grid.cell_centres(a) - sphere.center_cm[a]) ** 2 for a in range(3)),

@@ -1,10 +1,12 @@
-"""The default valve scene through the Python API, with a callback of one's own.
+"""The default valve scene through the Python API, the model made from its parts, with a callback
+of one's own.
 
     python examples/valve_small.py [OUT_DIR] [STOP_TIME_S]
 
-Builds the valve from configs/zebrafish_small.toml, runs it (one cardiac cycle, 0.32 s, by default:
-~5 minutes on a laptop CPU) writing the usual files into OUT_DIR, prints the flow through the
-valve and the aortic pressure every 10 ms of simulated time, then reads the results back with
+Builds the valve from configs/zebrafish_small.toml, puts it into the scene's fluid between the
+inlet's ventricular pressure and the outlet's RCR, runs it (one cardiac cycle, 0.32 s, by default:
+~5 minutes on a laptop CPU) writing the usual files into OUT_DIR, prints the flow through the valve
+and the aortic pressure every 10 ms of simulated time, then reads the results back with
 zfwarp.open_run (xarray for the series and the fields, pyvista for a snapshot).
 """
 
@@ -19,21 +21,24 @@ out = Path(sys.argv[1] if len(sys.argv) > 1 else "valve_small_run")
 stop_time_s = float(sys.argv[2]) if len(sys.argv) > 2 else 0.32
 
 scene = zfwarp.load_scene(Path(__file__).resolve().parent.parent / "configs" / "zebrafish_small.toml")
-structure, _ = zfwarp.scene_structure(scene)  # design-based elasticity: ~10 s
-model = zfwarp.FSIModel(scene, "cpu", structure)
+valve, _ = zfwarp.scene_structure(scene)                         # design-based elasticity: ~10 s
+fluid = zfwarp.FluidSolver.from_scene(scene, "cpu", grid=zfwarp.Grid.from_scene(scene))
+inlet = zfwarp.inlet_from_scene(scene)                              # the ventricular pressure waveform
+model = zfwarp.FSIModel(fluid, dt_s=scene.time.dt_s, structure=valve, ib=scene.ib, inlet=inlet,
+                        outlet=zfwarp.outlet_from_scene(scene, inlet),  # the RCR Windkessel
+                        flux_disc_radius_cm=scene.valve.radius_cm)    # the flow through the annulus
 
 
 def report(sim):
     r = sim.record
-    print(f"t = {sim.time_s * 1e3:6.1f} ms  Q_valve = {r.q_valve_ml_s / ML_PER_UL:8.2f} ul/s  "
+    print(f"t = {sim.time_s * 1e3:6.1f} ms  Q_valve = {r.q_plane_ml_s / ML_PER_UL:8.2f} ul/s  "
           f"P_Ao = {dyn_cm2_to_mmhg(r.p_ao_dyn_cm2):.3f} mmHg")
 
 
 out.mkdir(parents=True, exist_ok=True)
-save_h5(structure, out / "model.h5")  # as zfwarp simulate does: open_run's snapshots draw the leaflets from it
+save_h5(valve, out / "model.h5")  # as zfwarp simulate does: open_run's snapshots draw the leaflets from it
 steps = model.steps_for(stop_time_s)
-writers, checkpointer = zfwarp.scene_writers(model, out, steps)
-sim = zfwarp.Simulation(model, stop_step=steps, writers=writers, checkpointer=checkpointer, out=out,
+sim = zfwarp.Simulation(model, stop_step=steps, writers=zfwarp.scene_writers(scene, model, out, steps),
                         callbacks=[zfwarp.Callback(report, zfwarp.TimeInterval(0.01))])
 sim.run()
 print(f"{sim.step} steps; wrote {out}/ (model.h5, timeseries.h5, structure.h5, fields.h5 and fields.xdmf, checkpoints)")

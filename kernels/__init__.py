@@ -5,5 +5,5 @@ One module a verb: ``delta`` (the delta functions and the grid the points see), 
 points sorted into cells), ``spread``, ``interpolate``, ``forces``, ``mac`` (the staggered grid's
 geometry and the step's parameters), ``momentum``, ``projection``, ``fluxes``, ``cg``,
 ``multigrid``, ``arrays``; ``laws`` is the link-law table, plain Python. Every Warp module
-imports ``_overloads`` first, which sets Warp's process-wide options.
+imports ``overloads`` first, which sets Warp's process-wide options.
 """

@@ -11,7 +11,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_point_overloads
+from .overloads import declare_point_overloads
 from .delta import PointGrid, d, point_stencil, weights5
 
 BIN_PAD = wp.constant(3)
@@ -124,4 +124,6 @@ def sorted_values(forces: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), 
 
 
 
-declare_point_overloads(bin_points, sorted_weights, sorted_values)
+declare_point_overloads(bin_points, "points")
+declare_point_overloads(sorted_weights, "points")
+declare_point_overloads(sorted_values, "forces")

@@ -25,7 +25,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_real_overloads
+from .overloads import declare_real_overloads
 from .mac import FLUID, lumen_faces
 
 BLOCK = 256

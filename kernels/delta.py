@@ -14,7 +14,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_point_overloads
+from .overloads import declare_point_overloads
 
 IB_4 = 0
 IB_5 = 1
@@ -240,4 +240,4 @@ def component(a: int, u: wp.array3d(dtype=Any), v: wp.array3d(dtype=Any), w: wp.
     return u
 
 
-declare_point_overloads(point_weights)
+declare_point_overloads(point_weights, "points")

@@ -1,10 +1,10 @@
-"""Volume fluxes through z planes of faces: the valve's flow and the inlet's and outlet's."""
+"""Volume fluxes through z planes of faces, each within a mask: the inlet's, the outlet's, one between."""
 
 from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_real_overloads
+from .overloads import declare_real_overloads
 from .mac import along
 
 

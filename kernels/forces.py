@@ -9,7 +9,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_point_overloads
+from .overloads import declare_point_overloads
 from .laws import LAW_EXPONENTIAL, LAW_SPRING
 
 
@@ -89,4 +89,7 @@ def axpy_points(x: wp.array(dtype=Any), y: wp.array(dtype=Any), a: Any, out: wp.
     i = wp.tid()
     out[i] = x[i] + y[i] * a
 
-declare_point_overloads(link_forces, target_forces, beam_forces, axpy_points)
+declare_point_overloads(link_forces, "points", "forces")
+declare_point_overloads(target_forces, "points", "target_position", "forces")
+declare_point_overloads(beam_forces, "points", "curvature", "forces")
+declare_point_overloads(axpy_points, "x", "y", "out")

@@ -10,7 +10,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_point_overloads
+from .overloads import declare_point_overloads
 from .binning import window_corner
 from .delta import PointGrid, component, pick, point_stencil_in, stencil_inside, stored_weights, support_of
 
@@ -152,4 +152,6 @@ def interpolate_weighted(
                               stencil_sum(w, sw, wxw, wyw, wzw, width))
 
 
-declare_point_overloads(interpolate, interpolate_sorted, interpolate_weighted)
+declare_point_overloads(interpolate, "points", "out")
+declare_point_overloads(interpolate_sorted, "out")
+declare_point_overloads(interpolate_weighted, "out")

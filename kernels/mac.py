@@ -34,7 +34,7 @@ from typing import Any
 
 import warp as wp
 
-from . import _overloads  # noqa: F401  (Warp's options)
+from . import overloads  # noqa: F401  (Warp's options)
 
 FLUID = 1
 NEAR_SOLID = 2

@@ -15,7 +15,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_real_overloads
+from .overloads import declare_real_overloads
 from .mac import (
     NEAR_SOLID,
     Box,

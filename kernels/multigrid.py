@@ -26,7 +26,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_real_overloads
+from .overloads import declare_real_overloads
 from .cg import (
     BB,
     PAP,

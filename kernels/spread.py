@@ -14,7 +14,7 @@ from typing import Any
 
 import warp as wp
 
-from ._overloads import declare_point_overloads
+from .overloads import declare_point_overloads, declare_real_overloads
 from .binning import BIN_PAD, window6, window_corner
 from .delta import PointGrid, component, d, pick, point_stencil_in, stored_weights, support_of
 
@@ -257,4 +257,6 @@ def spread_weighted(
                    stored_weights(weights, p, 8), width, forces[p][2] * inv_h3)
 
 
-declare_point_overloads(spread, spread_gather, spread_chunked, spread_weighted)
+declare_point_overloads(spread, "points", "forces")
+declare_real_overloads(spread_gather, spread_chunked)
+declare_point_overloads(spread_weighted, "forces")

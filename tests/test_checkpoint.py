@@ -13,7 +13,7 @@ import pytest
 
 from zfwarp.config.errors import ConfigError, Interrupted, OutputError
 from zfwarp.output.checkpoint import checkpoint_path, list_checkpoints, load_latest_checkpoint, write_checkpoint
-from zfwarp.output.signals import StopRequest
+from zfwarp.timestepping.signals import StopRequest
 from zfwarp.output.timeseries import TimeseriesWriter
 
 HASH = "0123456789abcdef"
@@ -263,7 +263,7 @@ INTERRUPTED_LOOP = f"""
 import sys, time, numpy as np
 from zfwarp.cli import run
 from zfwarp.output.checkpoint import write_checkpoint
-from zfwarp.output.signals import StopRequest
+from zfwarp.timestepping.signals import StopRequest
 
 def main(argv):
     with StopRequest() as stop:

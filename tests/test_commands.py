@@ -27,7 +27,7 @@ def test_simulate_duct_scene_writes_results_and_refuses_to_overwrite(tmp_path, r
     # order in h at this dt; docs/fluid.md)
     from zfwarp.config.scene import load_scene
     from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
-    from zfwarp.verification.exact import duct_startup_flow_rate
+    from zfwarp.analysis.exact import duct_startup_flow_rate
 
     scene = load_scene(CONFIGS / "duct.toml")
     half_width_cm = scene.grid.cells[0] * scene.grid.h_cm / 2

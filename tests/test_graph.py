@@ -29,7 +29,8 @@ def _pair(tmp_path, text, device="cpu"):
     path.write_text(text)
     scene = load_scene(path)
     model, _ = scene_structure(scene)
-    return [FSIModel(scene, device, model, graph=graph) for graph in (True, False)], scene, model
+    models = [FSIModel.from_scene(scene, device=device, structure=model, graph=graph) for graph in (True, False)]
+    return models, scene, model
 
 
 def _state(sim):
@@ -74,7 +75,7 @@ def test_a_block_of_steps_as_one_graph_replays_the_steps_one_by_one(tmp_path):
     the same steps captured one by one, and of the launched steps."""
     text = SCENE.replace('parameters = "derived"', 'parameters = "derived"\nupdate_every_steps = 4')
     (blocks, launched), scene, model = _pair(tmp_path, text)
-    single = FSIModel(scene, "cpu", model, graph=True)
+    single = FSIModel.from_scene(scene, device="cpu", structure=model, graph=True)
     a = []
     for chunk in (5, 3, 9, 4, 2, 6, 8, 1, 4):
         a += blocks.advance(chunk)
@@ -82,7 +83,7 @@ def test_a_block_of_steps_as_one_graph_replays_the_steps_one_by_one(tmp_path):
     assert len(a) == blocks.step_count < 42
     b = [single.step() for _ in range(len(a))]
     c = [launched.step() for _ in range(len(a))]
-    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_valve_ml_s,  # noqa: E731
+    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_plane_ml_s,  # noqa: E731
                               r.q_outlet_ml_s) for r in records]
     assert a == b
     assert strip(a) == strip(c)
@@ -136,13 +137,13 @@ def test_with_a_block_outlet_the_graph_reads_the_solves_once_a_block_and_a_resum
     (captured, launched), scene, model = _pair(tmp_path, text)
     a = [captured.step() for _ in range(18)]
     b = [launched.step() for _ in range(18)]
-    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_valve_ml_s,  # noqa: E731
+    strip = lambda records: [(r.p_v_dyn_cm2, r.p_ao_dyn_cm2, r.q_inlet_ml_s, r.q_plane_ml_s,  # noqa: E731
                               r.q_outlet_ml_s) for r in records]
     assert strip(a) == strip(b)
     assert [r.cg_iterations for r in a[3::4]] == [r.cg_iterations for r in b[3::4]]
     saved = captured.state_dict()  # two steps into the fifth block: the solves not yet read are kept
     assert captured.fluid.poisson.iterations == launched.fluid.poisson.iterations
-    resumed = FSIModel(scene, "cpu", model, graph=True)
+    resumed = FSIModel.from_scene(scene, device="cpu", structure=model, graph=True)
     resumed.load_state_dict(saved)
     c = [captured.step() for _ in range(9)]
     d = [resumed.step() for _ in range(9)]
@@ -170,9 +171,9 @@ def test_a_graph_is_refused_with_the_reason_where_the_step_must_synchronise(tmp_
     path.write_text(text)
     scene = load_scene(path)
     model, _ = scene_structure(scene)
-    assert not FSIModel(scene, "cpu", model).graph  # auto: launched
+    assert not FSIModel.from_scene(scene, device="cpu", structure=model).graph  # auto: launched
     with pytest.raises(ConfigError, match="closed box"):
-        FSIModel(scene, "cpu", model, graph=True)
+        FSIModel.from_scene(scene, device="cpu", structure=model, graph=True)
 
 
 def _captured_solve(solver):

@@ -191,7 +191,7 @@ def test_the_midpoint_rule_moves_the_points_by_the_mean_velocity_at_the_half_ste
     sim = _ring_simulation(tmp_path, spreading=spreading)
     for _ in range(3):
         sim.step()
-    grid, dt = sim.fluid.grid, sim.scene.time.dt_s
+    grid, dt = sim.fluid.grid, sim.dt_s
     x0, u0 = sim.positions_numpy(), sim.fluid.velocity_numpy()
     sim.step()
     x1, u1 = sim.positions_numpy(), sim.fluid.velocity_numpy()

@@ -146,13 +146,13 @@ def logger_restored():
 def test_progress_lines_go_through_the_logger(tmp_path, capsys, logger_restored):
     """Off a terminal, the progress lines are INFO records: on the console at the default level,
     not with -q (WARNING), and in a run log either way."""
-    record = SimpleNamespace(p_v_dyn_cm2=1333.2, p_ao_dyn_cm2=0.0, q_valve_ml_s=2e-3)
+    record = SimpleNamespace(p_v_dyn_cm2=1333.2, p_ao_dyn_cm2=0.0, q_plane_ml_s=2e-3)
     sim = SimpleNamespace(model=SimpleNamespace(time_s=1e-3, step_count=4), record=record)
     for level, shown in ((logging.INFO, True), (logging.WARNING, False)):
         configure_logging(level)
         with run_log(tmp_path / f"{level}.log", "zfwarp test", []):
             progress = Progress(8, terminal=False, every_s=0.0)
-            progress.update(sim, 4)
+            progress(sim)
             progress.close()
         err = capsys.readouterr().err
         assert ("step 4/8 (50%)" in err) is shown, err

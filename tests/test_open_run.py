@@ -79,8 +79,8 @@ def run(tmp_path_factory) -> Path:
 
 
 def _cadence(steps: int, writer: str = "fields", cycle_s: float | None = 0.32, **output) -> int:
-    model = SimpleNamespace(scene=SimpleNamespace(output=OutputConfig(**output)), dt_s=DT_S, cycle_s=cycle_s)
-    return scene_cadences(model, steps)[writer]
+    scene, model = SimpleNamespace(output=OutputConfig(**output)), SimpleNamespace(dt_s=DT_S, cycle_s=cycle_s)
+    return scene_cadences(scene, model, steps)[writer]
 
 
 def test_field_snapshots_by_default_at_least_four_a_run_and_its_last_step(run):

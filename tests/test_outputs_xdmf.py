@@ -62,11 +62,11 @@ def _run(tmp_path, with_ring: bool, steps: int = 6):
         rest = 0.5 * np.linalg.norm(points[links[:, 1]] - points[links[:, 0]], axis=1)
         body = LagrangianBody(points, links, np.full(n, LAW_LINEAR), rest, np.full(n, 50.0), np.zeros(n),
                               np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
-    model = FSIModel(load_scene(path), "cpu", structure=body)
+    scene = load_scene(path)
+    model = FSIModel.from_scene(scene, device="cpu", structure=body)
     out = tmp_path / "run"
     out.mkdir()
-    writers, checkpointer = scene_writers(model, out, steps)
-    Simulation(model, stop_step=steps, writers=writers, checkpointer=checkpointer, out=out).run()
+    Simulation(model, stop_step=steps, writers=scene_writers(scene, model, out, steps)).run()
     return out
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_stability import _ring_simulation
+from test_stability import _ring, _ring_simulation
 
 import zfwarp
 from zfwarp.config.errors import Interrupted
 from zfwarp.timestepping import Callback, IterationInterval, Simulation, TimeInterval, WallTimeInterval
-from zfwarp.timestepping.simulation import WallTimeLimit
+from zfwarp.timestepping.simulation import WallTimeLimit, WallTimeStop
+from zfwarp.timestepping.stability import StabilityMonitor
 
 
 def test_schedules_say_when_they_are_due_and_when_next():
@@ -39,8 +40,9 @@ def test_a_callback_runs_on_its_schedule_with_the_state_of_its_step(tmp_path):
     def by_time(sim):
         seen["times"].append(round(sim.time_s / 2.0e-6))
 
-    model = _ring_simulation(tmp_path, bound=1e4)
-    sim = Simulation(model, stop_step=20, callbacks=[Callback(by_steps, IterationInterval(3)),
+    scene, model = _ring(tmp_path, bound=1e4)
+    sim = Simulation(model, stop_step=20, callbacks=[StabilityMonitor.from_scene(scene),
+                                                     Callback(by_steps, IterationInterval(3)),
                                                      Callback(by_time, TimeInterval(1.0e-5))])
     sim.run()
     assert seen["steps"] == [3, 6, 9, 12, 15, 18] and seen["times"] == [5, 10, 15, 20]
@@ -61,19 +63,20 @@ def test_the_wall_time_limit_stops_with_a_checkpoint_that_resumes(tmp_path):
 
     for part in "abc":
         (tmp_path / part).mkdir()
-    model = _ring_simulation(tmp_path / "a", bound=1e4)
-    writers, checkpointer = scene_writers(model, tmp_path / "a", 12)
+    scene, model = _ring(tmp_path / "a", bound=1e4)
+    monitor = StabilityMonitor.from_scene(scene)
+    writers = scene_writers(scene, model, tmp_path / "a", 12)
     with pytest.raises(WallTimeLimit) as err:
-        Simulation(model, stop_step=12, writers=writers, checkpointer=checkpointer, wall_time_limit_s=1e-9).run()
+        Simulation(model, stop_step=12, writers=writers, callbacks=[monitor, WallTimeStop(1e-9)]).run()
     assert isinstance(err.value, Interrupted) and err.value.exit_code == 75
     assert "wall-time limit" in str(err.value) and "--resume" in str(err.value)
     saved = read_checkpoint(sorted((tmp_path / "a").glob("checkpoint_*.h5"))[-1])
     assert saved.step == model.step_count < 12
     resumed = _ring_simulation(tmp_path / "b", bound=1e4)
     resumed.load_state_dict({**saved.arrays, **saved.scalars})
-    Simulation(resumed, stop_step=12).run()
+    Simulation(resumed, stop_step=12, callbacks=[monitor]).run()
     straight = _ring_simulation(tmp_path / "c", bound=1e4)
-    Simulation(straight, stop_step=12).run()
+    Simulation(straight, stop_step=12, callbacks=[monitor]).run()
     for name, a in straight.state_arrays().items():
         np.testing.assert_array_equal(resumed.state_arrays()[name], a, err_msg=name)
 

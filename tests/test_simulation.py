@@ -11,6 +11,7 @@ import warp as wp
 
 from zfwarp.config.scene import load_scene
 from zfwarp.timestepping import FSIModel
+from zfwarp.timestepping.model import scene_end_time_s
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -58,7 +59,7 @@ cycle_s = 0.004
 def _simulation(tmp_path, text):
     path = tmp_path / "scene.toml"
     path.write_text(text)
-    return FSIModel(load_scene(path), "cpu")
+    return FSIModel.from_scene(load_scene(path), device="cpu")
 
 
 def test_fluxes_are_the_masked_sums_of_w_over_their_planes(tmp_path):
@@ -66,13 +67,13 @@ def test_fluxes_are_the_masked_sums_of_w_over_their_planes(tmp_path):
     grid = sim.fluid.grid
     w = np.random.default_rng(3).standard_normal(grid.face_shape(2))
     sim.fluid.state.velocity[2].assign(wp.array(w, dtype=wp.float64))
-    q_in, q_valve, q_out = sim.fluxes_ml_s()
+    q_in, q_plane, q_out = sim.fluxes_ml_s()
     x, y = grid.cell_centres(0), grid.cell_centres(1)
-    ring = (x[:, None] ** 2 + y[None, :] ** 2) <= 0.018 ** 2  # no [valve]: the outlet lumen's radius
+    disc = (x[:, None] ** 2 + y[None, :] ** 2) <= 0.018 ** 2  # no structure's chamber: the outlet lumen's disc
     area = grid.h_cm ** 2
-    assert sim.valve_plane == 5  # z = 0 is 0.02 cm / 4e-3 cm = 5 faces above the inlet
+    assert sim.flux_plane == 5  # z = 0 is 0.02 cm / 4e-3 cm = 5 faces above the inlet
     np.testing.assert_allclose(q_in, area * w[:, :, 0][sim.fluid.boundary.lumen_lo].sum(), rtol=1e-13)
-    np.testing.assert_allclose(q_valve, area * w[:, :, 5][ring].sum(), rtol=1e-13)
+    np.testing.assert_allclose(q_plane, area * w[:, :, 5][disc].sum(), rtol=1e-13)
     np.testing.assert_allclose(q_out, area * w[:, :, 16][sim.fluid.boundary.lumen_hi].sum(), rtol=1e-13)
 
 
@@ -129,8 +130,8 @@ def test_the_inlet_pressure_is_the_waveform_at_the_end_of_each_step(tmp_path):
     sim = _simulation(tmp_path, TUBE_SCENE + WAVEFORM)
     for n in range(1, 11):
         record = sim.step()
-        np.testing.assert_allclose(record.p_v_dyn_cm2, sim.waveform.pressure_dyn_cm2(n * 2.0e-5), rtol=1e-12)
-    assert sim.end_time_s(cycles=2.5) == 2.5 * 0.004
+        np.testing.assert_allclose(record.p_v_dyn_cm2, sim.inlet.pressure_dyn_cm2(n * 2.0e-5), rtol=1e-12)
+    assert scene_end_time_s(load_scene(tmp_path / "scene.toml"), cycles=2.5) == 2.5 * 0.004
 
 
 def test_damping_that_follows_the_tube_leaves_the_inlet_extender_open():
@@ -139,12 +140,12 @@ def test_damping_that_follows_the_tube_leaves_the_inlet_extender_open():
     from zfwarp.fluid.boundary import FluidBoundary
     from zfwarp.fluid.config import BoundaryConfig, DampingConfig
     from zfwarp.fluid.grid import Grid
-    from zfwarp.timestepping.model import tube_profile
+    from zfwarp.structure.builders import scene_chamber
 
     scene = load_scene(ROOT / "configs" / "zebrafish.toml")
     grid = Grid((40, 40, 64), 2.0e-3, (-0.04, -0.04, -0.03))
     boundary = FluidBoundary.from_config(grid, BoundaryConfig(), DampingConfig(follow_tube=True), 1.0, 1e-6,
-                                         tube_profile(scene))
+                                         scene_chamber(scene).radius_cm)
     kappa_w = boundary.damping[2]
     x, y, z = grid.face_coordinates(2)
     i = int(np.argmin(np.abs(x - (scene.valve.radius_cm + 0.003))))

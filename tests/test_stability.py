@@ -135,8 +135,13 @@ spreading = "{spreading}"
 
 def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atomic", rtol=None,
                      fields_every_s=1.0):
-    """A stretched ring of 60 linked points that pulls the fluid (the CG's rtol by default 1e-10 in
-    float64, 1e-5 in float32)."""
+    """The model of ``_ring``."""
+    return _ring(tmp_path, precision, bound, spreading, rtol, fields_every_s)[1]
+
+
+def _ring(tmp_path, precision="float64", bound=500.0, spreading="atomic", rtol=None, fields_every_s=1.0):
+    """(scene, model): a stretched ring of 60 linked points that pulls the fluid (the CG's rtol by
+    default 1e-10 in float64, 1e-5 in float32)."""
     from zfwarp.config.scene import load_scene
     from zfwarp.structure.body import LagrangianBody
     from zfwarp.structure.model import LAW_LINEAR
@@ -154,7 +159,8 @@ def _ring_simulation(tmp_path, precision="float64", bound=500.0, spreading="atom
         rtol = 1e-10 if precision == "float64" else 1e-5
     path.write_text(RING_SCENE.format(precision=precision, bound=repr(bound), rtol=rtol, spreading=spreading,
                                       fields_every_s=fields_every_s))
-    return FSIModel(load_scene(path), "cpu", structure=body)
+    scene = load_scene(path)
+    return scene, FSIModel.from_scene(scene, device="cpu", structure=body)
 
 
 @pytest.mark.parametrize("precision", ["float32", "float64"])
@@ -194,7 +200,7 @@ def test_a_failed_run_writes_the_state_of_its_last_passed_check(tmp_path, spoil)
             at[probe.step_count] = max(np.abs(q).max() for q in probe.fluid.velocity_numpy())
         assert at[15] > at[10] > at[5]
         bound = float(0.5 * (at[10] + at[15]))
-    sim = _ring_simulation(tmp_path, bound=bound)
+    scene, sim = _ring(tmp_path, bound=bound)
     copies, speeds = {}, {}
     step = sim.step
 
@@ -214,15 +220,15 @@ def test_a_failed_run_writes_the_state_of_its_last_passed_check(tmp_path, spoil)
     sim.step = step_and_copy
     out = tmp_path / "run"
     out.mkdir()
-    writers, checkpointer = scene_writers(sim, out, 40, series_attrs(sim))
+    writers = scene_writers(scene, sim, out, 40, series_attrs(scene, sim))
     with pytest.raises(InstabilityError) as err:
-        Simulation(sim, stop_step=40, writers=writers, checkpointer=checkpointer, out=out).run()
+        Simulation(sim, stop_step=40, writers=writers, callbacks=[StabilityMonitor.from_scene(scene)]).run()
     failed, last = (15, 10) if spoil == "speed" else (20, 15)
     assert f"unstable at step {failed}," in str(err.value)
     assert ("largest speed" if spoil == "speed" else "no longer finite") in str(err.value)
     with h5py.File(out / "last_good_state.h5") as f:
         assert int(f.attrs["step"]) == last and f.attrs["time_s"] == pytest.approx(last * 2.0e-6, rel=1e-12)
-        assert f.attrs["scene_hash"] == sim.scene.hash
+        assert f.attrs["scene_hash"] == scene.hash
         assert set(f) == set(copies[last]) == {"u_cm_s", "v_cm_s", "w_cm_s", "p_dyn_cm2", "points_cm"}
         for name, value in copies[last].items():
             assert f[name].dtype == np.float64
@@ -240,7 +246,7 @@ def test_the_state_is_checked_before_a_snapshot_reads_it(tmp_path):
     from zfwarp.output.writers import scene_writers
     from zfwarp.timestepping import Simulation
 
-    sim = _ring_simulation(tmp_path, fields_every_s=4.0e-6)
+    scene, sim = _ring(tmp_path, fields_every_s=4.0e-6)
     step = sim.step
 
     def step_and_spoil():
@@ -252,9 +258,9 @@ def test_the_state_is_checked_before_a_snapshot_reads_it(tmp_path):
     sim.step = step_and_spoil
     out = tmp_path / "run"
     out.mkdir()
-    writers, checkpointer = scene_writers(sim, out, 40, series_attrs(sim))
+    writers = scene_writers(scene, sim, out, 40, series_attrs(scene, sim))
     with pytest.raises(InstabilityError, match="unstable at step 16,"):
-        Simulation(sim, stop_step=40, writers=writers, checkpointer=checkpointer, out=out).run()
+        Simulation(sim, stop_step=40, writers=writers, callbacks=[StabilityMonitor.from_scene(scene)]).run()
     with h5py.File(out / "fields.h5") as f:
         assert f["t_s"][:] == pytest.approx(2.0e-6 * np.arange(2, 15, 2), rel=1e-9)
         assert np.isfinite(f["w_cm_s"][:]).all()

@@ -51,7 +51,7 @@ def test_surrogate_reproduces_the_fsi_run_it_was_fitted_to():
     """Against an independent reference: the default scene's FSI run (one cycle, CPU). Fitted to its
     valve flow, the surrogate gives its stroke volume, P_Ao and gradient within 3%. That run integrated
     the Windkessel during the start-up (zfwarp's start-up then), so the surrogate replays it that way."""
-    series = surrogate._read_series(CPU_RUN)
+    series = surrogate.read_series(CPU_RUN)
     assert len(series["t_s"]) == 2000 and series["t_s"][-1] == pytest.approx(0.32)  # the whole cycle, every sample
     law = surrogate.fit_valve_law(series["t_s"], series["p_v_mmhg"], series["p_ao_mmhg"], series["q_valve_ml_s"], 0.32)
     fsi = run_summary(CPU_RUN)
@@ -88,11 +88,11 @@ def test_calibration_says_when_the_targets_are_out_of_reach():
 def test_command_refuses_to_overwrite_and_bad_input(tmp_path):
     out = tmp_path / "curve.csv"
     out.write_text("keep me\n")
-    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN), "--out", str(out)]
+    cmd = [sys.executable, "-m", "zfwarp.surrogate", str(CPU_RUN), "--out", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2 and "--overwrite" in done.stderr and "Traceback" not in done.stderr
     assert out.read_text() == "keep me\n"
-    bad = subprocess.run([sys.executable, "-m", "zfwarp.boundary.surrogate", str(tmp_path / "none.h5"),
+    bad = subprocess.run([sys.executable, "-m", "zfwarp.surrogate", str(tmp_path / "none.h5"),
                           "--out", str(tmp_path / "new.csv")],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no such time series" in bad.stderr and len(bad.stderr.splitlines()) == 1
@@ -146,7 +146,7 @@ def test_shipped_curve_is_what_the_command_writes_and_every_valve_scene_uses_it(
     named = named.rsplit(" from ", 1)[1].removesuffix(":")
     assert Path(named).parts[-2:] == Path(run_source(ROOT / TWO_CYCLE_RUN)).parts  # the run the slice was cut from
     out = tmp_path / "curve.csv"
-    done = subprocess.run([sys.executable, "-m", "zfwarp.boundary.surrogate", TWO_CYCLE_RUN, "--cycle", "2",
+    done = subprocess.run([sys.executable, "-m", "zfwarp.surrogate", TWO_CYCLE_RUN, "--cycle", "2",
                            "--startup", "integrated", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert out.read_text() == shipped.replace(f"from {named}:", f"from {TWO_CYCLE_RUN}:")
@@ -160,7 +160,7 @@ def test_shipped_curve_is_what_the_command_writes_and_every_valve_scene_uses_it(
 
 
 def test_command_refuses_a_cycle_the_run_does_not_have(tmp_path):
-    cmd = [sys.executable, "-m", "zfwarp.boundary.surrogate", str(CPU_RUN), "--cycle", "2",
+    cmd = [sys.executable, "-m", "zfwarp.surrogate", str(CPU_RUN), "--cycle", "2",
            "--out", str(tmp_path / "new.csv")]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2 and "cycle 2" in done.stderr and len(done.stderr.splitlines()) == 1

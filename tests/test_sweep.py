@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_valve_command import one_line_error
 
-from zfwarp.calibrate import Evaluations, calibrate
+from zfwarp.studies.calibration import Evaluations, calibrate
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.parse import read_toml
 from zfwarp.studies.cluster import SerialClient, as_completed, check_resources

@@ -88,7 +88,8 @@ def test_a_regression_fails_its_check_and_its_order():
 def test_the_network_equilibrium_balances_a_uniform_pressure():
     """The membrane's reference: at the positions network_equilibrium finds, the spring forces are
     p times the gradient of the enclosed volume, with p from the virial 3 V p = sum T L."""
-    from zfwarp.verification.ib_problems import enclosed_volume, network_equilibrium, sphere_membrane, volume_gradient
+    from zfwarp.structure.builders.membrane import enclosed_volume_cm3
+    from zfwarp.verification.ib_problems import network_equilibrium, sphere_membrane, volume_gradient
 
     level = 3
     body, tri = sphere_membrane(np.zeros(3), 1.0, 1.5 * 1.1 * 4.0 / (2 ** level * 3.8), 1.0)
@@ -99,10 +100,10 @@ def test_the_network_equilibrium_balances_a_uniform_pressure():
     force = np.zeros_like(x)
     np.add.at(force, body.link_ends[:, 0], (tension / length)[:, None] * d)
     np.add.at(force, body.link_ends[:, 1], -(tension / length)[:, None] * d)
-    pressure = np.sum(tension * length) / (3.0 * enclosed_volume(x, tri))
+    pressure = np.sum(tension * length) / (3.0 * enclosed_volume_cm3(x, tri))
     balance = force + pressure * volume_gradient(x, tri)
     assert np.abs(balance).max() < 1e-6 * np.abs(force).max()
-    assert enclosed_volume(x, tri) == pytest.approx(enclosed_volume(body.points_cm, tri), rel=1e-12)
+    assert enclosed_volume_cm3(x, tri) == pytest.approx(enclosed_volume_cm3(body.points_cm, tri), rel=1e-12)
     # not the sphere: its points' distances spread by about 0.1%
     distance = np.linalg.norm(x, axis=1)
     assert 5e-4 < distance.std() / distance.mean() < 5e-3

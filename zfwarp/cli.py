@@ -35,7 +35,7 @@ COMMANDS = {
     "export-ibamr": ("zfwarp.export_ibamr", "a structure as IBAMR's .vertex, .spring and .target files"),
     "import-ibamr": ("zfwarp.import_ibamr", "IBAMR's .vertex, .spring, .target and .beam files as a structure model"),
     "bundle": ("zfwarp.bundle", "carry a run to another machine: pieces with a manifest of hashes, and back"),
-    "surrogate": ("zfwarp.boundary.surrogate", "calibrate the ventricular pressure against a run's time series"),
+    "surrogate": ("zfwarp.surrogate", "calibrate the ventricular pressure against a run's time series"),
     "info": ("zfwarp.info", "versions, the devices Warp sees, its kernel cache and the optional packages"),
 }
 

@@ -33,9 +33,13 @@ from zfwarp.output.export import run_pictures
 from zfwarp.output.progress import Progress
 from zfwarp.output.report import valve_report
 from zfwarp.output.summary import closing_lines, cost_line, header, run_summary, series_attrs
-from zfwarp.output.writers import scene_writers
+from zfwarp.output.writers import Checkpointer, scene_writers
+from zfwarp.structure.leaflets import is_valve
 from zfwarp.structure.model import save_h5
 from zfwarp.timestepping import FSIModel, Simulation, scene_structure
+from zfwarp.timestepping.model import scene_end_time_s
+from zfwarp.timestepping.simulation import WallTimeStop
+from zfwarp.timestepping.stability import StabilityMonitor
 
 
 def _parse(argv):
@@ -76,17 +80,18 @@ def _model(args, scene, device, resumed):
     """The model at its first step (the checkpoint's state when resumed), its output directory, the
     run's steps and where its structure came from."""
     structure, source = scene_structure(scene, args.out / "model.h5" if resumed else None)
-    model = FSIModel(scene, device, structure, graph={"auto": None, "on": True, "off": False}[args.graph])
+    model = FSIModel.from_scene(scene, device=device, structure=structure,
+                                graph={"auto": None, "on": True, "off": False}[args.graph])
     if model.dt_s > model.fluid.max_stable_dt():
         raise ConfigError(f"{scene.source} [time] dt_s = {model.dt_s:g}: above the explicit viscous limit "
                           f"h^2 / (6 nu) = {model.fluid.max_stable_dt():.3g} s")
-    steps = args.steps or model.steps_for(model.end_time_s(args.cycles))
+    steps = args.steps or model.steps_for(scene_end_time_s(scene, args.cycles))
     if resumed is None:
         out = prepare_output_dir(args.out, scene.name, args.overwrite)  # once the inputs are known to be good
         if structure is not None and not scene.ib.model_file:
             save_h5(structure, out / "model.h5")
-        if model.waveform is not None:
-            model.waveform.write(out / "inlet_waveform_coefficients.txt")
+        if scene.inlet is not None:
+            model.inlet.write(out / "inlet_waveform_coefficients.txt")
         return model, out, steps, source
     if resumed.step > steps:
         raise ConfigError(f"--resume: {resumed.path} is at step {resumed.step}, past this run's {steps} steps; "
@@ -105,29 +110,32 @@ def main(argv=None) -> int:
     resumed = load_latest_checkpoint(args.out, scene.hash, require=True) if args.resume else None
     model, out, steps, source = _model(args, scene, resolve_device(args.device), resumed)
     with run_log(out / "run.log", "zfwarp simulate", argv, append=resumed is not None):
-        return _run(args, model, out, steps, source, resumed)
+        return _run(args, scene, model, out, steps, source, resumed)
 
 
-def _run(args, model, out, steps, source, resumed) -> int:
+def _run(args, scene, model, out, steps, source, resumed) -> int:
     LOG.debug("%s; device %s (%s); output %s", version_line(), model.device, device_description(model.device), out)
-    writers, checkpointer = scene_writers(model, out, steps, series_attrs(model), resumed)
-    # -q: the lines instead of the bar, which the console then leaves out and the run log keeps
-    progress = None if args.no_progress else Progress(steps, model.step_count,
-                                                      terminal=False if args.log_level > logging.INFO else None)
-    sim = Simulation(model, stop_step=steps, writers=writers, checkpointer=checkpointer, out=out, progress=progress,
-                     wall_time_limit_s=args.wall_time_limit)
-    echo(header(model, steps, source))
+    writers = scene_writers(scene, model, out, steps, series_attrs(scene, model), resumed)
+    checkpointer = next(w for w in writers if isinstance(w, Checkpointer))
+    if not args.no_progress:
+        # -q: the lines instead of the bar, which the console then leaves out and the run log keeps
+        writers.insert(0, Progress(steps, model.step_count, terminal=False if args.log_level > logging.INFO else None))
+    callbacks = [StabilityMonitor.from_scene(scene)]
+    if args.wall_time_limit is not None:
+        callbacks.append(WallTimeStop(args.wall_time_limit))
+    sim = Simulation(model, stop_step=steps, writers=writers, callbacks=callbacks)
+    echo(header(scene, model, steps, source))
     if resumed is not None:
         echo(f"resumed from {resumed.path} (step {resumed.step}, t = {model.time_s:.6g} s)")
     sim.run()
-    summary = run_summary(sim, checkpointer.wall_time_s(), checkpointer.resumed_from)
+    summary = run_summary(scene, sim, checkpointer.wall_time_s(), checkpointer.resumed_from)
     comparison = ""
-    if model.cycle_s is not None and model.is_valve:
+    if model.cycle_s is not None and is_valve(model.structure_model):
         metrics, comparison = valve_report(out, model.structure_model)
         summary.update(metrics)
     write_json(out / "summary.json", summary)
     lines = closing_lines(summary) + ([comparison] if comparison else []) + [cost_line(summary)]
-    if model.scene.output.pictures and not args.no_pictures and model.integrator is not None:
+    if scene.output.pictures and not args.no_pictures and model.integrator is not None:
         lines += run_pictures(out)
     echo("\n".join(lines + [f"wrote {out}/"]))
     return 0

@@ -20,10 +20,10 @@ from pathlib import Path
 from zfwarp.cli import command_parser, run
 from zfwarp.config.errors import ConfigError
 from zfwarp.output import write_json
-from zfwarp.studies.cluster import add_arguments, as_completed, check_resources, client_for
+from zfwarp.studies.cluster import add_arguments, check_resources, client_for
 from zfwarp.studies.sweep_results import rows, write_chart, write_table, write_waveforms
 from zfwarp.studies.sweep_spec import load_sweep
-from zfwarp.studies.sweep_tasks import one_line, run_point
+from zfwarp.studies.sweep_tasks import run_points
 
 MARKER = "sweep.json"
 
@@ -62,47 +62,6 @@ def open_results_dir(path: Path, identity: dict, overwrite: bool) -> None:
         raise ConfigError(f"--out {path}: cannot create the directory ({err.strerror})") from None
     if not (path / MARKER).is_file():  # from the start, so that an interrupted sweep can be resumed
         write_json(path / MARKER, {"identity": identity})
-
-
-def _done(point_dir: Path) -> dict | None:
-    result = point_dir / "result.json"
-    if result.is_file():
-        record = json.loads(result.read_text())
-        if record.get("status") == "ok":
-            return record
-    return None
-
-
-def run_points(client, command: str, points, points_dir: Path, *, device: str = "cpu", resources=None,
-               bar=None) -> tuple[dict, int]:
-    """Records of ``points`` by scene hash: those done before read back, the others run as Dask tasks.
-
-    Returns (records, how many were done before). Each record is written to
-    points_dir/<hash>/result.json as soon as it arrives, so an interrupted sweep loses no finished point.
-    """
-    import tomli_w
-
-    records = {p.hash: r for p in points if (r := _done(points_dir / p.hash)) is not None}
-    reused = len(records)
-    if bar is not None:
-        bar.update(reused)
-    todo = {p.hash: p for p in points if p.hash not in records}
-    futures = {client.submit(run_point, command, p.scene, tomli_w.dumps(p.table), str(points_dir / p.hash),
-                             device, key=f"{command}-{p.hash}-{time.time_ns()}", pure=False,
-                             resources=resources or None): p for p in todo.values()}
-    for future in as_completed(futures):
-        point = futures[future]
-        try:
-            record = future.result()
-        except Exception as err:  # noqa: BLE001 - the worker died under the task (KilledWorker) or similar
-            record = {"status": "failed", "metrics": {}, "error": one_line(err)}
-        record.update({"scene_hash": point.hash, "values": point.values})
-        (points_dir / point.hash).mkdir(parents=True, exist_ok=True)
-        write_json(points_dir / point.hash / "result.json", record)
-        records[point.hash] = record
-        if bar is not None:
-            bar.update(1)
-    return records, reused
 
 
 def _identity(sweep) -> dict:

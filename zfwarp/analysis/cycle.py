@@ -18,22 +18,22 @@ class AnalysisError(ZfwarpError, ValueError):
     """The data cannot give the metric asked for (a partial cycle, no forward flow, no closure)."""
 
 
-def _trapezoid(t: np.ndarray, y: np.ndarray) -> float:
+def trapezoid(t: np.ndarray, y: np.ndarray) -> float:
     return float(0.5 * np.sum(np.diff(t) * (y[1:] + y[:-1])))
 
 
-def _window(t, y, a, b):
+def window(t, y, a, b):
     """(t, y) on [a, b]: the samples strictly inside and y interpolated at a and b."""
     inside = (t > a) & (t < b)
     return (np.concatenate([[a], t[inside], [b]]),
             np.concatenate([[np.interp(a, t, y)], y[inside], [np.interp(b, t, y)]]))
 
 
-def _integral(t, y, a, b) -> float:
-    return _trapezoid(*_window(t, y, a, b))
+def integral(t, y, a, b) -> float:
+    return trapezoid(*window(t, y, a, b))
 
 
-def _crossings(t, y, upward: bool) -> np.ndarray:
+def crossings(t, y, upward: bool) -> np.ndarray:
     """Instants where y turns positive (upward) or negative, interpolated between samples."""
     side = y > 0 if upward else y < 0
     i = np.flatnonzero(~side[:-1] & side[1:])
@@ -85,48 +85,48 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
     dp = np.asarray(series["p_v_mmhg"], dtype=float) - p_ao
     number = _cycle_number(t, cycle_s, cycle)
     c0, c1 = (number - 1) * cycle_s, number * cycle_s
-    tw, qw = _window(t, q, c0, c1)
-    _, paow = _window(t, p_ao, c0, c1)
+    tw, qw = window(t, q, c0, c1)
+    _, paow = window(t, p_ao, c0, c1)
 
     peak = int(np.argmax(qw))
     t_peak, q_max = float(tw[peak]), float(qw[peak])
     if q_max <= 0.0:
         raise AnalysisError(f"cycle {number} ({c0:.6g} to {c1:.6g} s): no forward flow through the valve")
     # systole may begin shortly before the cycle does: look back up to a cycle from the peak
-    starts = _crossings(t, dp, upward=True)
+    starts = crossings(t, dp, upward=True)
     starts = starts[(starts <= t_peak) & (starts > t_peak - cycle_s)]
     if not starts.size and dp[0] > 0.0 and t[0] > t_peak - cycle_s:
         starts = t[:1]  # the series starts in systole (a run's first cycle: the outlet starts at P_V)
     if not starts.size:
         raise AnalysisError(f"cycle {number}: P_V - P_Ao does not turn positive in the cycle before the flow "
                             f"peak at t = {t_peak:.6g} s")
-    ends = _crossings(tw, qw, upward=False)
+    ends = crossings(tw, qw, upward=False)
     ends = ends[ends > t_peak]
     if not ends.size:
         raise AnalysisError(f"cycle {number}: the valve flow does not turn negative after its peak at "
                             f"t = {t_peak:.6g} s (the valve did not close in the cycle)")
     t_start, t_end = float(starts[-1]), float(ends[0])
-    rises = _crossings(tw, qw, upward=True)
+    rises = crossings(tw, qw, upward=True)
     rises = rises[rises > t_end]
     t_closed = float(rises[0]) if rises.size else None
 
-    stroke = _integral(t, q, c0, c1)
-    forward = _integral(t, q, t_start, t_end)
-    closing = -_integral(t, q, t_end, t_closed) if t_closed is not None else None
+    stroke = integral(t, q, c0, c1)
+    forward = integral(t, q, t_start, t_end)
+    closing = -integral(t, q, t_end, t_closed) if t_closed is not None else None
     # the closed phase: the cycle outside [systole start, closure]; a valve that never seals (Q negative
     # to the cycle's end) counts all its backward volume as regurgitant
     rest_start = t_closed if t_closed is not None else t_end
-    regurgitant = -_integral(t, q, rest_start, c1) - (_integral(t, q, c0, t_start) if t_start > c0 else 0.0)
+    regurgitant = -integral(t, q, rest_start, c1) - (integral(t, q, c0, t_start) if t_start > c0 else 0.0)
     # the next systole may start before the cycle ends: the closed phase stops there
-    reopens = _crossings(tw, _window(t, dp, c0, c1)[1], upward=True)
+    reopens = crossings(tw, window(t, dp, c0, c1)[1], upward=True)
     reopens = reopens[reopens > rest_start]
     closed_end = float(reopens[0]) if reopens.size else c1
-    tl, load = _window(t, -dp, t_end, closed_end)
+    tl, load = window(t, -dp, t_end, closed_end)
     peak_load = float(tl[int(np.argmax(load))])
     q_mean = forward / (t_end - t_start)
     area = math.pi * tube_radius_cm ** 2
     reynolds = density_g_cm3 * tube_radius_cm / (area * viscosity_poise)
-    _, dps = _window(t, dp, t_start, t_end)
+    _, dps = window(t, dp, t_start, t_end)
     return {
         "cycle": number, "cycle_start_s": c0, "cycle_end_s": c1,
         "stroke_volume_nl": stroke / ML_PER_NL,
@@ -136,9 +136,9 @@ def cycle_metrics(series: dict, cycle_s: float, tube_radius_cm: float, density_g
         "q_max_ul_s": q_max / ML_PER_UL, "q_mean_ul_s": q_mean / ML_PER_UL,
         "re_max": reynolds * q_max, "re_mean": reynolds * q_mean,
         "p_ao_min_mmhg": float(paow.min()), "p_ao_max_mmhg": float(paow.max()),
-        "p_ao_mean_mmhg": _integral(t, p_ao, c0, c1) / cycle_s,
+        "p_ao_mean_mmhg": integral(t, p_ao, c0, c1) / cycle_s,
         "gradient_peak_mmhg": float(dps.max()),
-        "gradient_mean_mmhg": _integral(t, dp, t_start, t_end) / (t_end - t_start),
+        "gradient_mean_mmhg": integral(t, dp, t_start, t_end) / (t_end - t_start),
         "systole_start_s": t_start, "systole_end_s": t_end, "peak_systole_s": t_peak,
         "closure_s": t_closed,
         "closed_phase_end_s": closed_end,

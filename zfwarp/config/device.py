@@ -14,7 +14,7 @@ import tempfile
 import numpy as np
 import warp as wp
 
-from zfwarp.kernels import _overloads  # noqa: F401  (sets Warp options before Warp starts)
+from zfwarp.kernels import overloads  # noqa: F401  (sets Warp options before Warp starts)
 from zfwarp.config.errors import ConfigError
 
 #: how the line starts that Warp's native library prints (to file descriptor 2) where libcuda cannot be loaded

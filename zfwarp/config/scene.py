@@ -14,8 +14,7 @@ from pathlib import Path
 from zfwarp.boundary.config import InletConfig, OutletConfig
 from zfwarp.config.parse import ConfigError, as_dict, config_hash, option, parse_section, read_toml, shipped_dir
 from zfwarp.coupling.config import IBConfig
-from zfwarp.fluid.config import BoundaryConfig, DampingConfig, FluidConfig, PressureSolverConfig, TimeConfig
-from zfwarp.fluid.grid import GridConfig
+from zfwarp.fluid.config import BoundaryConfig, DampingConfig, FluidConfig, GridConfig, PressureSolverConfig, TimeConfig
 from zfwarp.output.config import OutputConfig
 from zfwarp.structure.config import StructureConfig
 from zfwarp.timestepping.config import StabilityConfig

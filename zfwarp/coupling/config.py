@@ -12,9 +12,9 @@ from zfwarp.kernels import delta
 class IBConfig:
     """Scene block ``[ib]``: a Lagrangian structure immersed in the fluid."""
 
-    model_file: str | None = option(None, doc="structure model (HDF5), as python -m zfwarp.build_valve writes "
-                                    "it, relative paths from the working directory; without it, simulate "
-                                    "builds the structure from the [valve] and [tube] blocks")
+    model_file: str | None = option(None, doc="a zfwarp structure model file (HDF5, model.h5), relative paths "
+                                    "from the working directory; without it and without [structure], the "
+                                    "default builder makes the structure (docs/structures.md)")
     delta: str = option("IB_5", doc="regularized delta function", choices=tuple(delta.KERNEL_NAMES))
     scheme: str = option("midpoint", doc="coupled time step", choices=("midpoint", "euler"))
     spreading: str = option("atomic", doc="how forces are spread, all with the same weights: atomic adds per "

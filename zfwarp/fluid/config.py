@@ -1,10 +1,23 @@
-"""Scene blocks read by the fluid solver: [fluid], [time], [pressure_solver], [boundary], [damping]."""
+"""Scene blocks read by the fluid solver: [grid], [fluid], [time], [pressure_solver], [boundary], [damping]."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from zfwarp.config.parse import option
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Scene block ``[grid]``."""
+
+    cells: tuple[int, ...] = option(doc="number of cells along x, y, z", ge=1, length=3)
+    h_cm: float = option(doc="cell width (cm), the same along x, y and z", gt=0.0)
+    origin_cm: tuple[float, ...] = option((0.0, 0.0, 0.0), doc="position of the low corner (cm)", length=3)
+
+    def __post_init__(self):
+        if min(self.cells) < 2:
+            raise ValueError(f"cells = {list(self.cells)}: expected at least 2 cells along each axis")
 
 
 @dataclass(frozen=True)

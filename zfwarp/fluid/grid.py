@@ -12,20 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zfwarp.config.parse import option
-
-
-@dataclass(frozen=True)
-class GridConfig:
-    """Scene block ``[grid]``."""
-
-    cells: tuple[int, ...] = option(doc="number of cells along x, y, z", ge=1, length=3)
-    h_cm: float = option(doc="cell width (cm), the same along x, y and z", gt=0.0)
-    origin_cm: tuple[float, ...] = option((0.0, 0.0, 0.0), doc="position of the low corner (cm)", length=3)
-
-    def __post_init__(self):
-        if min(self.cells) < 2:
-            raise ValueError(f"cells = {list(self.cells)}: expected at least 2 cells along each axis")
+from zfwarp.fluid.config import GridConfig
 
 
 @dataclass(frozen=True)
@@ -39,6 +26,12 @@ class Grid:
     @classmethod
     def from_config(cls, cfg: GridConfig) -> "Grid":
         return cls(tuple(cfg.cells), cfg.h_cm, tuple(cfg.origin_cm))
+
+    @classmethod
+    def from_scene(cls, scene) -> "Grid":
+        """The grid of the scene's [grid] block."""
+        scene.require("grid", command="a grid")
+        return cls.from_config(scene.grid)
 
     @property
     def n_cells(self) -> int:

@@ -128,15 +128,17 @@ class FluidSolver:
 
     @classmethod
     def from_scene(cls, scene, device: str, command: str = "zfwarp.simulate",
-                   tube_radius_cm=None) -> "FluidSolver":
-        """Build the solver from a scene's [grid], [fluid], [time], [boundary], [damping] blocks.
+                   tube_radius_cm=None, grid: Grid | None = None) -> "FluidSolver":
+        """Build the solver from a scene's [grid] (or ``grid``), [fluid], [time], [boundary] and
+        [damping] blocks.
 
         ``tube_radius_cm`` (z -> cm): the test chamber's inner radius, for damping that follows it.
         """
         scene.require("grid", "fluid", "time", command=command)
         if scene.damping.follow_tube and tube_radius_cm is None:
-            raise ConfigError(f"{scene.source} [damping] follow_tube = true: needs the [tube] and [valve] blocks")
-        grid = Grid.from_config(scene.grid)
+            raise ConfigError(f"{scene.source} [damping] follow_tube = true: needs a structure in a chamber whose "
+                              "radius its builder gives (docs/structures.md)")
+        grid = grid if grid is not None else Grid.from_config(scene.grid)
         boundary = FluidBoundary.from_config(grid, scene.boundary, scene.damping,
                                              scene.fluid.density_g_cm3, scene.time.dt_s, tube_radius_cm)
         return cls(grid, boundary, scene.fluid.density_g_cm3, scene.fluid.viscosity_poise, scene.precision,

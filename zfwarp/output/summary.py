@@ -9,30 +9,30 @@ from zfwarp import __version__
 from zfwarp.config.device import device_description
 from zfwarp.config.parse import as_dict
 from zfwarp.config.units import ML_PER_UL, mmhg_to_dyn_cm2
-from zfwarp.verification.exact import duct_flow_rate
+from zfwarp.analysis.exact import duct_flow_rate
 
 SUMMARY_FORMAT_VERSION = 2  # summary.json's keys and meanings (docs/outputs.md); raised when they change
 
 
-def series_attrs(model) -> dict:
-    """The attributes of timeseries.h5: the scene, the fluid's constants, the cycle and the annulus."""
-    scene = model.scene
+def series_attrs(scene, model) -> dict:
+    """The attributes of timeseries.h5: the scene, the fluid's constants, the cycle and the disc the
+    flux at z = 0 is measured on (a valve's annulus: ``tube_radius_cm``, which the report reads)."""
     attrs = {"scene": scene.name, "scene_hash": scene.hash, "scene_config": as_dict(scene),
              "density_g_cm3": scene.fluid.density_g_cm3, "viscosity_poise": scene.fluid.viscosity_poise}
     if model.cycle_s is not None:
         attrs["cycle_s"] = model.cycle_s
-    if model.annulus_radius_cm is not None:
-        attrs["tube_radius_cm"] = model.annulus_radius_cm
-    targets = None if model.waveform is None else model.waveform.calibration_targets
+    if model.flux_disc_radius_cm is not None:
+        attrs["tube_radius_cm"] = model.flux_disc_radius_cm
+    targets = getattr(model.inlet, "calibration_targets", None)
     if targets is not None:  # absent where the waveform declares nothing
         attrs["calibration_targets"] = ",".join(targets)
     return attrs
 
 
-def header(model, steps: int, structure_source: str | None) -> str:
+def header(scene, model, steps: int, structure_source: str | None) -> str:
     """The lines a run prints before its first step: the scene, the grid, the step, the device, the
     structure and the boundary models."""
-    scene, grid = model.scene, model.fluid.grid
+    grid = model.fluid.grid
     if not model.graph:
         stepping = f"launched step by step ({model.graph_obstacle() or '--graph off'})"
     elif model.outlet_every_steps == 1:
@@ -47,10 +47,10 @@ def header(model, steps: int, structure_source: str | None) -> str:
         s = model.structure
         beams = f", {s.beam_points.shape[0]} beams" if s.beam_points.shape[0] else ""
         lines.append(f"structure: {s.n_points} points, {s.link_ends.shape[0]} links, {s.target_point.shape[0]} "
-                     f"targets{beams} ({structure_source}); delta {scene.ib.delta}, {scene.ib.scheme} rule")
-    if model.waveform is not None:
-        stats = model.waveform.stats_mmhg()
-        lines.append(f"inlet: P_V from {model.waveform.source} ({model.waveform.n_terms} Fourier terms), cycle "
+                     f"targets{beams} ({structure_source}); delta {model.ib.delta}, {model.ib.scheme} rule")
+    if scene.inlet is not None:
+        stats = model.inlet.stats_mmhg()
+        lines.append(f"inlet: P_V from {model.inlet.source} ({model.inlet.n_terms} Fourier terms), cycle "
                      f"{model.cycle_s:g} s, min / max / mean {stats['min']:.3f} / {stats['max']:.3f} / "
                      f"{stats['mean']:.3f} mmHg")
     if scene.outlet is not None:
@@ -65,9 +65,9 @@ def header(model, steps: int, structure_source: str | None) -> str:
     return "\n".join(lines)
 
 
-def duct_reference_ml_s(model) -> float | None:
+def duct_reference_ml_s(scene, model) -> float | None:
     """The exact steady flux (cm^3/s) when the scene is a rectangular duct open over both z faces."""
-    scene, b = model.scene, model.scene.boundary
+    b = scene.boundary
     if (b.inlet.shape != "full" or b.outlet.shape != "full" or scene.damping.outside_radius_cm > 0
             or scene.inlet is not None or scene.outlet is not None or scene.ib is not None):
         return None
@@ -78,10 +78,10 @@ def duct_reference_ml_s(model) -> float | None:
     return duct_flow_rate(a, c, gradient, scene.fluid.viscosity_poise)
 
 
-def run_summary(sim, wall_time_s: float, resumed_from: list[int]) -> dict:
+def run_summary(scene, sim, wall_time_s: float, resumed_from: list[int]) -> dict:
     """summary.json's numbers for a finished run (the valve metrics are added by ``report``)."""
     model = sim.model
-    scene, steps, iterations = model.scene, sim.stop_step, model.fluid.poisson.iterations
+    steps, iterations = sim.stop_step, model.fluid.poisson.iterations
     summary = {
         "format_version": SUMMARY_FORMAT_VERSION,
         "scene": scene.name, "scene_hash": scene.hash, "scene_file": scene.origin, "zfwarp": __version__,
@@ -96,10 +96,10 @@ def run_summary(sim, wall_time_s: float, resumed_from: list[int]) -> dict:
         summary["resumed_from_steps"] = resumed_from
     if model.integrator is not None:
         moved = np.linalg.norm(model.positions_numpy() - model.structure_model.points_cm, axis=1)
-        summary.update({"structure_points": int(moved.size), "delta": scene.ib.delta, "scheme": scene.ib.scheme,
+        summary.update({"structure_points": int(moved.size), "delta": model.ib.delta, "scheme": model.ib.scheme,
                         "max_point_displacement_um": float(moved.max() * 1e4),
                         "model_file": scene.ib.model_file or "model.h5"})  # relative: the run's own
-    reference = duct_reference_ml_s(model)
+    reference = duct_reference_ml_s(scene, model)
     if reference is not None:
         summary["q_exact_steady_ul_s"] = reference / ML_PER_UL
         summary["q_relative_error"] = summary["q_outlet_ul_s"] / summary["q_exact_steady_ul_s"] - 1.0

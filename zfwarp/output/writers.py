@@ -5,19 +5,21 @@ changes it. ``scene_writers`` makes the ones a scene's [output] block asks for."
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from zfwarp.config.units import dyn_cm2_to_mmhg
+from zfwarp.output import write_state
 from zfwarp.output.checkpoint import write_checkpoint
 from zfwarp.output.labels import Variable, component_coordinate
 from zfwarp.output.snapshots import SnapshotRecorder
 from zfwarp.output.summary import series_attrs
 from zfwarp.output.timeseries import TimeseriesWriter
 from zfwarp.output.xdmf import StructureCells, XdmfFields
-from zfwarp.structure.leaflets import KIND_LEAFLET, leaflet_tissue_volume_cm3
+from zfwarp.structure.leaflets import KIND_LEAFLET, is_valve, leaflet_tissue_volume_cm3
 from zfwarp.timestepping.callbacks import Writer
 from zfwarp.timestepping.schedules import IterationInterval, TimeInterval
 
@@ -34,13 +36,13 @@ MIN_FIELD_SNAPSHOTS = 4  # a run of the default cadence, however short, has at l
 MIN_STRUCTURE_SNAPSHOTS = 16  # and these leaflet snapshots (small: positions only), for its mechanics
 
 
-def scene_cadences(model, steps: int) -> dict[str, int]:
+def scene_cadences(scene, model, steps: int) -> dict[str, int]:
     """Steps between two events of each writer, from the scene's [output] (0 there: ~2000 rows,
     64 leaflet snapshots, 16 field snapshots and 16 checkpoints a cycle; without a cycle, fractions
     of the run's ``steps``). Field snapshots by default are also at least MIN_FIELD_SNAPSHOTS from
     ``fields_from_s`` to the run's end, and leaflet snapshots at least MIN_STRUCTURE_SNAPSHOTS, so a
     run shorter than a cycle has some."""
-    out, dt, cycle = model.scene.output, model.dt_s, model.cycle_s
+    out, dt, cycle = scene.output, model.dt_s, model.cycle_s
 
     def every(interval_s: float, default_s: float | None, fallback: int) -> int:
         seconds = interval_s or default_s
@@ -85,17 +87,20 @@ class TimeSeriesRecorder(Writer):
     """A row of COLUMNS every ``schedule``: the step's pressures, fluxes and CG iterations, the speed
     at the stability check and the leaflets' kinetic energy."""
 
-    def __init__(self, model, path: Path, schedule, attrs: dict, resume_step: int | None = None):
+    def __init__(self, model, path: Path, schedule, attrs: dict, resume_step: int | None = None,
+                 leaflet_thickness_cm: float = 0.0):
+        """``leaflet_thickness_cm``: a valve's leaflet thickness, from which its points' mass is
+        the fluid's density times the leaflets' volume (0: no kinetic energy)."""
         self.schedule = schedule
         self.series = (TimeseriesWriter(path, list(COLUMNS), attrs, long_names=COLUMNS) if resume_step is None
                        else TimeseriesWriter.resume(path, resume_step))
         self.leaflets, self.point_mass_g = None, 0.0
-        if model.integrator is not None and model.is_valve:
-            structure, scene = model.structure_model, model.scene
+        structure = model.structure_model
+        if model.integrator is not None and is_valve(structure):
             self.leaflets = np.flatnonzero(structure.point_kind == KIND_LEAFLET)
-            thickness_cm = scene.valve.thickness_um * 1e-4 if scene.valve is not None else 0.0
-            volume = leaflet_tissue_volume_cm3(structure, thickness_cm) if thickness_cm > 0 else 0.0
-            self.point_mass_g = scene.fluid.density_g_cm3 * volume / max(1, len(self.leaflets))
+            volume = (leaflet_tissue_volume_cm3(structure, leaflet_thickness_cm) if leaflet_thickness_cm > 0
+                      else 0.0)
+            self.point_mass_g = model.fluid.rho * volume / max(1, len(self.leaflets))
 
     def __call__(self, sim) -> None:
         record, model = sim.record, sim.model
@@ -104,7 +109,7 @@ class TimeSeriesRecorder(Writer):
             u = model.point_velocities_numpy()[self.leaflets]
             kinetic = 0.5 * self.point_mass_g * float(np.sum(u * u))
         row = (model.step_count, model.time_s, dyn_cm2_to_mmhg(record.p_v_dyn_cm2),
-               dyn_cm2_to_mmhg(record.p_ao_dyn_cm2), record.q_inlet_ml_s, record.q_valve_ml_s, record.q_outlet_ml_s,
+               dyn_cm2_to_mmhg(record.p_ao_dyn_cm2), record.q_inlet_ml_s, record.q_plane_ml_s, record.q_outlet_ml_s,
                record.cg_iterations, sim.max_speed_cm_s, kinetic)
         self.series.append(dict(zip(COLUMNS, row)))
 
@@ -211,12 +216,15 @@ class FieldRecorder(Writer):
         self.snapshots.close()
 
 
-class Checkpointer:
+class Checkpointer(Writer):
     """Writes checkpoint_<step>.h5: the model's state, the writers' cadences, the wall time and the
-    steps resumed from so far (a resumed run adds its own time to the earlier parts')."""
+    steps resumed from so far (a resumed run adds its own time to the earlier parts'); on its
+    schedule, at the run's end and when it is stopped (it ``saves_state``)."""
 
-    def __init__(self, out: Path, schedule, resumed=None):
-        self.out, self.schedule = out, schedule
+    saves_state = True
+
+    def __init__(self, out: Path, schedule, scene_hash: str, keep: int, resumed=None):
+        self.out, self.schedule, self.scene_hash, self.keep = out, schedule, scene_hash, keep
         self.wall_before_s = resumed.scalars["wall_time_s"] if resumed else 0.0
         self.resumed_from = [*resumed.arrays["resumed_from"].tolist(), resumed.step] if resumed else []
         self.started = time.perf_counter()
@@ -232,30 +240,65 @@ class Checkpointer:
                  "wall_time_s": self.wall_time_s(), "resumed_from": np.asarray(self.resumed_from, dtype=np.int64)}
         arrays = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
         scalars = {k: v for k, v in state.items() if k not in arrays}
-        return write_checkpoint(self.out, model.step_count, arrays, scalars, scene_hash=model.scene.hash,
-                                keep=model.scene.output.checkpoint_keep)
+        return write_checkpoint(self.out, model.step_count, arrays, scalars, scene_hash=self.scene_hash,
+                                keep=self.keep)
 
 
-def scene_writers(model, out: Path, steps: int, attrs: dict | None = None, resumed=None):
-    """The writers and the checkpointer of a run into ``out`` as the scene's [output] asks; with
-    ``resumed`` (the checkpoint a run continues from) the files are reopened without what came after
-    it, and the interrupted run's cadences are kept (the defaults depend on --steps, which a resume
-    may change). ``attrs``: timeseries.h5's attributes (default ``summary.series_attrs``, which the
-    report reads)."""
-    attrs = series_attrs(model) if attrs is None else attrs
-    every = (scene_cadences(model, steps) if resumed is None else
+class LastGoodStateWriter(Writer):
+    """When the run goes unstable: the state of its last passed check to last_good_state.h5 (the
+    arrays, with the step, time and scene hash as attributes); the time series written so far stops
+    there too, every row being at a check."""
+
+    def __init__(self, out: Path, scene_hash: str):
+        self.path, self.scene_hash = Path(out) / "last_good_state.h5", scene_hash
+        self.schedule = _Never()
+
+    def unstable(self, sim) -> None:
+        good = sim.last_good
+        write_state(self.path, good.host_arrays(), {"step": good.step, "time_s": good.time_s,
+                                                    "scene_hash": self.scene_hash})
+        print(f"wrote the last good state (step {good.step}) to {self.path} and the time series up to it to "
+              f"{self.path.parent}/timeseries.h5", file=sys.stderr)
+
+
+class _Never:
+    """The schedule of a writer that only answers the run's end."""
+
+    def bind(self, dt_s: float) -> "_Never":
+        return self
+
+    def due(self, step: int) -> bool:
+        return False
+
+    def next_step(self, step: int) -> None:
+        return None
+
+
+def scene_writers(scene, model, out: Path, steps: int, attrs: dict | None = None, resumed=None) -> list:
+    """The writers of a run into ``out`` as the scene's [output] asks: the time series, the
+    structure's and the fields' snapshots, the checkpointer (the last) and the last good state of
+    a run gone unstable. With ``resumed`` (the checkpoint a run continues from) the files are
+    reopened without what came after it, and the interrupted run's cadences are kept (the defaults
+    depend on --steps, which a resume may change). ``attrs``: timeseries.h5's attributes (default
+    ``summary.series_attrs``, which the report reads)."""
+    attrs = series_attrs(scene, model) if attrs is None else attrs
+    every = (scene_cadences(scene, model, steps) if resumed is None else
              {k: int(resumed.scalars.get(f"every_{k}", 1)) for k in EVENTS})
     after_s = None if resumed is None else resumed.scalars["time_s"]
-    tags = {"scene": model.scene.name, "scene_hash": model.scene.hash}
+    tags = {"scene": scene.name, "scene_hash": scene.hash}
+    thickness_cm = scene.valve.thickness_um * 1e-4 if scene.valve is not None else 0.0
     writers = [TimeSeriesRecorder(model, out / "timeseries.h5", IterationInterval(every["sample"]), attrs,
-                                  None if resumed is None else resumed.step)]
+                                  None if resumed is None else resumed.step, thickness_cm)]
     # the default cadences also save the run's final state; an explicit one is kept as it is
     def schedule(name: str, explicit_s: float):
         return IterationInterval(every[name]) if explicit_s else AndAtStep(every[name], steps)
 
-    if model.integrator is not None and model.is_valve:
+    if model.integrator is not None and is_valve(model.structure_model):
         writers.append(StructureRecorder(model, out / "structure.h5",
-                                         schedule("structure", model.scene.output.structure_every_s), tags, after_s))
-    writers.append(FieldRecorder(model, out / "fields.h5", schedule("fields", model.scene.output.fields_every_s), tags,
-                                 model.scene.output.fields_from_s, after_s))
-    return writers, Checkpointer(out, IterationInterval(every["checkpoint"]), resumed)
+                                         schedule("structure", scene.output.structure_every_s), tags, after_s))
+    writers.append(FieldRecorder(model, out / "fields.h5", schedule("fields", scene.output.fields_every_s), tags,
+                                 scene.output.fields_from_s, after_s))
+    writers.append(LastGoodStateWriter(out, scene.hash))
+    writers.append(Checkpointer(out, IterationInterval(every["checkpoint"]), scene.hash, scene.output.checkpoint_keep,
+                                resumed))
+    return writers

@@ -172,7 +172,7 @@ def bench_step(record, timer, scene, device: str, repeat: int, n_cells: int) -> 
 
     model, _ = scene_structure(scene)
     for graph in (True, False):
-        sim = FSIModel(scene, device, model, graph=None if graph else False)
+        sim = FSIModel.from_scene(scene, device=device, structure=model, graph=None if graph else False)
         if graph and not sim.graph:
             continue
         for _ in range(20):

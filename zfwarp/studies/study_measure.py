@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zfwarp.analysis.cycle import _crossings, _integral, _trapezoid, _window
+from zfwarp.analysis.cycle import crossings, integral, trapezoid, window
 from zfwarp.config.errors import ConfigError
 from zfwarp.config.units import ML_PER_NL, ML_PER_UL
 
@@ -64,21 +64,21 @@ def relative_l2(t: np.ndarray, q: np.ndarray, t_ref: np.ndarray, q_ref: np.ndarr
     grid = np.concatenate([[a], grid, [b]])
     diff = _on(t, q, grid) - _on(t_ref, q_ref, grid)
     ref = _on(t_ref, q_ref, grid)
-    norm_ref = _integral(grid, ref ** 2, a, b)
+    norm_ref = integral(grid, ref ** 2, a, b)
     if not norm_ref > 0.0:
         raise ConfigError(f"the reference flow is zero over the window {list(window_s)}: no relative error")
-    return math.sqrt(_integral(grid, diff ** 2, a, b) / norm_ref)
+    return math.sqrt(integral(grid, diff ** 2, a, b) / norm_ref)
 
 
 def _signed_parts(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     """Integrals of the positive and of the negative part of the piecewise linear y(t), exactly:
     the zero crossings are added as samples before the parts are taken."""
-    cross = np.concatenate([_crossings(t, y, upward=True), _crossings(t, y, upward=False)])
+    cross = np.concatenate([crossings(t, y, upward=True), crossings(t, y, upward=False)])
     tt = np.concatenate([t, cross])
     order = np.argsort(tt, kind="stable")
     yy = np.concatenate([y, np.zeros_like(cross)])[order]
     tt = tt[order]
-    return _trapezoid(tt, np.maximum(yy, 0.0)), _trapezoid(tt, np.minimum(yy, 0.0))
+    return trapezoid(tt, np.maximum(yy, 0.0)), trapezoid(tt, np.minimum(yy, 0.0))
 
 
 def window_metrics(series: dict, window_s: tuple[float, float]) -> dict:
@@ -86,23 +86,23 @@ def window_metrics(series: dict, window_s: tuple[float, float]) -> dict:
     a, b = window_s
     t = series["t_cycle_s"]
     q = series["q_valve_ml_s"]
-    tw, qw = _window(t, q, a, b)
-    _, paow = _window(t, series["p_ao_mmhg"], a, b)
-    _, dpw = _window(t, series["p_v_mmhg"] - series["p_ao_mmhg"], a, b)
+    tw, qw = window(t, q, a, b)
+    _, paow = window(t, series["p_ao_mmhg"], a, b)
+    _, dpw = window(t, series["p_v_mmhg"] - series["p_ao_mmhg"], a, b)
     inside = (t >= a) & (t <= b)
-    reversal = _crossings(tw, qw, upward=False)
+    reversal = crossings(tw, qw, upward=False)
     forward, backward = _signed_parts(tw, qw)
     # closed: the backflow after its peak has fallen to a tenth of it (the leaflets have met; what
     # is left is the slow leak and the closed valve's bulging)
     low = int(np.argmin(qw))
-    closed = _crossings(tw[low:], qw[low:] - 0.1 * qw[low], upward=True) if qw[low] < 0 else np.array([])
+    closed = crossings(tw[low:], qw[low:] - 0.1 * qw[low], upward=True) if qw[low] < 0 else np.array([])
     return {
-        "net_volume_nl": _integral(tw, qw, a, b) / ML_PER_NL,
+        "net_volume_nl": integral(tw, qw, a, b) / ML_PER_NL,
         "forward_volume_nl": forward / ML_PER_NL,
         "backflow_volume_nl": -backward / ML_PER_NL,
         "q_max_ul_s": float(qw.max()) / ML_PER_UL, "q_min_ul_s": float(qw.min()) / ML_PER_UL,
         "p_ao_max_mmhg": float(paow.max()), "p_ao_min_mmhg": float(paow.min()),
-        "p_ao_mean_mmhg": _integral(tw, paow, a, b) / (b - a),
+        "p_ao_mean_mmhg": integral(tw, paow, a, b) / (b - a),
         "gradient_peak_mmhg": float(dpw.max()),
         "max_speed_cm_s": float(series["max_speed_cm_s"][inside].max()) if inside.any() else float("nan"),
         "flow_reversal_s": float(reversal[0]) if reversal.size else None,

@@ -1,34 +1,26 @@
 """What a Dask worker runs for a study (docs/studies.md): one simulate, or one point's bisection.
 
-A run is ``python -m zfwarp.simulate`` in its own process (it owns its device; a crash takes only it
-down). Its status: ``ok`` (exit 0), ``unstable`` (exit 3: the run stopped itself), ``failed``
-(anything else). What the study does not read is deleted after the run (checkpoints, fields, the
-last good state, the built model): a study keeps summary.json, timeseries.h5 and the log.
+A run is ``zfwarp simulate`` in its own process (``sweep_tasks.simulate_process``, as a sweep's).
+Its status: ``ok`` (exit 0), ``unstable`` (exit 3: the run stopped itself), ``failed`` (anything
+else). What the study does not read is deleted after the run (checkpoints, fields, the last good
+state, the built model): a study keeps summary.json, timeseries.h5 and the log.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 from zfwarp.studies.study_measure import largest_stable_dt
 from zfwarp.studies.study_spec import with_dt
-from zfwarp.studies.sweep_tasks import SIMULATE_DIR
+from zfwarp.studies.sweep_tasks import SIMULATE_DIR, simulate_process
 
 RESULT = "result.json"
 _BULKY = ("checkpoint_*.h5", "fields.h5", "last_good_state.h5", "model.h5", "structure.h5")
 _UNSTABLE_AT = re.compile(r"unstable at step (\d+), t = ([0-9.eE+-]+) s")
-
-
-def _python() -> list[str]:
-    # -P when the study itself runs with it: the working directory must not shadow the installed zfwarp
-    return [sys.executable, "-P"] if sys.flags.safe_path else [sys.executable]
 
 
 def _prune(run_dir: Path) -> None:
@@ -67,10 +59,8 @@ def run_simulate(scene_toml: str, scene_hash: str, point_dir: str, device: str =
     shutil.rmtree(run_dir, ignore_errors=True)
     point_dir.mkdir(parents=True, exist_ok=True)
     (point_dir / "scene.toml").write_text(scene_toml)
-    command = _python() + ["-m", "zfwarp.simulate", "--config", str(point_dir / "scene.toml"), "--out", str(run_dir),
-                           "--no-progress", "--no-pictures", "--device", device]
     started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=False, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    done = simulate_process(point_dir / "scene.toml", run_dir, device, "--no-pictures")
     wall = time.perf_counter() - started
     (point_dir / "simulate.log").write_text(done.stdout + done.stderr)
     status = {0: "ok", 3: "unstable"}.get(done.returncode, "failed")

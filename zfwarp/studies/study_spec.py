@@ -50,7 +50,7 @@ from pathlib import Path
 
 from zfwarp.config.parse import ConfigError, read_toml
 from zfwarp.config.scene import load_scene, scene_table
-from zfwarp.studies.sweep_spec import Point, _flatten, key_type, make_point, put
+from zfwarp.studies.sweep_spec import Point, flatten, key_type, make_point, put
 
 KINDS = ("accuracy", "stability")
 RESULTS_FILE = "study.json"  # what a study writes into its output directory (zfwarp/study.py)
@@ -183,7 +183,7 @@ def load_study(path: str | Path, add_runs: tuple[str, ...] = ()) -> Study:
     fixed = table.get("set", {})
     if not isinstance(fixed, dict):
         raise ConfigError(f"{where} set = {fixed!r}: expected a table [set]")
-    for key, value in _flatten(fixed, lambda v: False).items():
+    for key, value in flatten(fixed, lambda v: False).items():
         key_type(key, f"{where} [set]")
         put(base, key, value)
     base, offset = _run_table(base, window, where)
@@ -207,7 +207,7 @@ def _accuracy(table: dict, base: dict, path: Path, add_runs, common: dict) -> St
         _label(label, at)
         if not isinstance(overrides, dict):
             raise ConfigError(f"{at} = {overrides!r}: expected a table of scene keys")
-        values = _flatten(overrides, lambda v: False)
+        values = flatten(overrides, lambda v: False)
         for key in values:
             key_type(key, at)
         point = make_point(base, values, n, at)
@@ -284,7 +284,7 @@ def _stability_points(points, base: dict, where: str) -> tuple[StabilityPoint, .
         scale = spec.get("scale", {})
         if not isinstance(scale, dict):
             raise ConfigError(f"{at} scale = {scale!r}: expected a table of scene keys and factors")
-        for key, factor in _flatten(scale, lambda v: False).items():
+        for key, factor in flatten(scale, lambda v: False).items():
             tp = key_type(key, f"{at} scale")
             if tp is not float or isinstance(factor, bool) or not isinstance(factor, (int, float)):
                 raise ConfigError(f"{at} scale {key!r} = {factor!r}: expected a number for a number key")
@@ -295,7 +295,7 @@ def _stability_points(points, base: dict, where: str) -> tuple[StabilityPoint, .
                 raise ConfigError(f"{at} scale {key!r}: the base scene has no such block, so there is nothing to "
                                   "scale (use set)")
             values[key] = float(current) * factor  # the scene's value, its default where the file sets none
-        for key, v in _flatten(spec.get("set", {}), lambda v: False).items():
+        for key, v in flatten(spec.get("set", {}), lambda v: False).items():
             key_type(key, f"{at} set")
             values[key] = v
         if "time.dt_s" in values:

@@ -106,12 +106,12 @@ def key_type(dotted: str, where: str):
     return tp
 
 
-def _flatten(table: dict, keep, prefix: str = "") -> dict:
+def flatten(table: dict, keep, prefix: str = "") -> dict:
     """Nested TOML tables as dotted keys; a table for which ``keep`` is true stays a value."""
     flat = {}
     for key, value in table.items():
         if isinstance(value, dict) and not keep(value):
-            flat.update(_flatten(value, keep, f"{prefix}{key}."))
+            flat.update(flatten(value, keep, f"{prefix}{key}."))
         else:
             flat[f"{prefix}{key}"] = value
     return flat
@@ -147,7 +147,7 @@ def _range(spec: dict, tp, where: str) -> list:
 
 def _grid(table: dict, where: str) -> tuple[list[str], list[tuple]]:
     axes = {}
-    for key, spec in _flatten(table, lambda v: bool(set(v) & _RANGE_KEYS)).items():
+    for key, spec in flatten(table, lambda v: bool(set(v) & _RANGE_KEYS)).items():
         at = f"{where} {key}"
         tp = key_type(key, where)
         if isinstance(spec, dict):
@@ -168,7 +168,7 @@ def _latin_hypercube(table: dict, where: str) -> tuple[list[str], list[tuple]]:
         raise ConfigError(f"{where} samples = {samples!r}: expected the number of points, an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"{where} seed = {seed!r}: expected an integer >= 0")
-    bounds = _flatten(table, lambda v: False)
+    bounds = flatten(table, lambda v: False)
     if not bounds:
         raise ConfigError(f"{where}: no parameters (expected keys such as \"valve.alpha_dyn\" = [low, high])")
     types_ = {}
@@ -218,7 +218,7 @@ def load_sweep(path: str | Path) -> Sweep:
     load_scene(base_path)  # the base scene's own problems are named in its own file
     base = scene_table(base_path)
 
-    fixed = _flatten(blocks["set"], lambda v: False)
+    fixed = flatten(blocks["set"], lambda v: False)
     for key in fixed:
         key_type(key, f"{path} [set]")
         put(base, key, fixed[key])

@@ -1,7 +1,7 @@
 """User code that runs during a run, on a schedule.
 
     def report(sim):
-        print(sim.model.time_s, sim.record.q_valve_ml_s)
+        print(sim.model.time_s, sim.record.q_plane_ml_s)
 
     Simulation(model, stop_time_s=0.32, callbacks=[Callback(report, TimeInterval(0.01))]).run()
 
@@ -32,11 +32,14 @@ class Callback:
 
 class Writer:
     """What the run loop expects of a writer: a ``schedule`` and ``__call__(sim)``, plus ``state()``
-    (numbers a checkpoint keeps to resume it), ``flush()`` (before a checkpoint) and
+    (numbers a checkpoint keeps to resume it), ``flush()`` (before a checkpoint), ``unstable(sim)``
+    (the run has gone unstable: ``sim.last_good`` holds the state of its last passed check) and
     ``close(stopped)`` (at the end; ``stopped`` says how the run ended, None if it finished), which
-    do nothing unless a writer needs them."""
+    do nothing unless a writer needs them. A writer that ``saves_state`` (a checkpointer) runs after
+    the others, and also at the run's end and whenever it is stopped, before it stops."""
 
     schedule = None
+    saves_state = False
 
     def __call__(self, sim) -> None:
         raise NotImplementedError
@@ -45,6 +48,9 @@ class Writer:
         return {}
 
     def flush(self) -> None:
+        pass
+
+    def unstable(self, sim) -> None:
         pass
 
     def close(self, stopped: str | None = None) -> None:

@@ -11,6 +11,6 @@ from zfwarp.config.parse import option
 class StabilityConfig:
     """Scene block ``[stability]``: when a run counts as unstable and is stopped (exit code 3)."""
 
-    max_speed_cm_s: float = option(500.0, doc="the largest fluid speed a run may reach (cm/s); the valve's jets reach ~20",
-                                   gt=0.0)
+    max_speed_cm_s: float = option(500.0, doc="the largest fluid speed a run may reach (cm/s); the shipped "
+                                   "scenes' jets reach ~20", gt=0.0)
     check_every: int = option(10, doc="steps between checks (each reduces the velocity on the device)", ge=1)

@@ -1,14 +1,24 @@
 """A run's physics in one object: the fluid, an optional immersed structure, and the pressure
 models at the inlet and outlet lumens, advanced together; plus the fluxes a run reports.
 
+The model is made from its parts, each made by hand or from its scene block::
+
+    fluid = FluidSolver.from_scene(scene, "cpu", grid=Grid.from_scene(scene))
+    inlet = inlet_from_scene(scene)
+    structure, _ = scene_structure(scene)
+    model = FSIModel(fluid, dt_s=8e-6, structure=structure, ib=IBConfig(delta="IB_4"), inlet=inlet,
+                     outlet=outlet_from_scene(scene, inlet))
+
+or in one line, ``FSIModel.from_scene(scene, device="cpu")``. The model itself reads no scene.
+
 One step t_n -> t_n + dt:
-1. P_V = the inlet pressure at t_n + dt (a waveform, or the scene's constant);
+1. P_V = the inlet pressure at t_n + dt (a waveform, or a constant);
    P_Ao = the outlet's pressure at t_n (the RCR from the flux of the block before, with its
-   start-up ramp; or the constant). The fluid step imposes both as lumen pressures.
+   start-up ramp; or a constant). The fluid step imposes both as lumen pressures.
 2. The coupled IB step (or the fluid step alone).
-3. The fluxes through the inlet lumen, the annulus ring (z = 0) and the outlet lumen, summed on
-   the device in float64 over a block of ``[outlet] update_every_steps`` steps; at the block's
-   end the host reads them and the RCR advances by backward Euler with the outlet flux.
+3. The fluxes through the inlet lumen, the disc of the plane z = 0 (the structure's) and the
+   outlet lumen, summed on the device in float64 over a block of ``outlet_every_steps`` steps; at
+   the block's end the host reads them and the outlet advances with the outlet flux.
 
 Steps 2 and 3 are device work only (``_enqueue_step``), so a step, or a whole outlet block, can be
 one captured graph (``graphs.StepGraphs``).
@@ -23,50 +33,23 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from zfwarp.boundary.lumens import ConstantInlet, ConstantOutlet, inlet_from_scene, outlet_from_scene
 from zfwarp.config.device import host_float64
 from zfwarp.config.errors import ConfigError
-from zfwarp.config.units import mmhg_to_dyn_cm2
+from zfwarp.coupling.config import IBConfig
 from zfwarp.coupling.transfer import IBCoupling
 from zfwarp.fluid.boundary import lumen_mask
 from zfwarp.fluid.config import LumenConfig
+from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.kernels import fluxes
 from zfwarp.structure.body import IBStructure, LagrangianBody
-from zfwarp.structure.builders import build_structure
-from zfwarp.structure.leaflets import is_valve
+from zfwarp.structure.builders import build_structure, scene_chamber
 from zfwarp.timestepping.graphs import StepGraphs
 from zfwarp.timestepping.integrator import IBIntegrator
-from zfwarp.valve.tube import tube_radius
 
 FLUX_BLOCK_CUDA = 256  # threads a block of the fluxes' reduction
 FLUX_BLOCKS_CUDA = 16  # blocks a plane (one block a plane is slower: docs/performance.md)
-
-
-class ConstantInlet:
-    def __init__(self, p_dyn_cm2: float):
-        self.p_dyn_cm2 = p_dyn_cm2
-
-    def pressure_dyn_cm2(self, t_s: float) -> float:
-        return self.p_dyn_cm2
-
-
-class ConstantOutlet:
-    """The outlet interface of ``boundary.rcr.RCROutlet`` for a fixed pressure."""
-
-    def __init__(self, p_dyn_cm2: float):
-        self.p_dyn_cm2 = p_dyn_cm2
-
-    def outlet_pressure_dyn_cm2(self) -> float:
-        return self.p_dyn_cm2
-
-    def advance(self, dt_s: float, q_ml_s: float) -> float:
-        return self.p_dyn_cm2
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, state: dict) -> None:
-        pass
 
 
 @dataclass
@@ -77,107 +60,121 @@ class StepRecord:
     p_v_dyn_cm2: float
     p_ao_dyn_cm2: float
     q_inlet_ml_s: float
-    q_valve_ml_s: float
+    q_plane_ml_s: float  # through the disc of the plane z = 0
     q_outlet_ml_s: float
-
-
-def tube_profile(scene):
-    """z (cm) -> the test chamber's inner radius (cm), from [tube] and [valve]; None without them."""
-    if scene.tube is None or scene.valve is None:
-        return None
-    return lambda z: tube_radius(scene.tube, scene.valve, np.asarray(z, dtype=float))
 
 
 def scene_structure(scene, built=None):
     """The scene's structure: (model, where it came from); (None, None) without an [ib] block.
 
-    Made by the builder the scene names ([structure] builder; without [structure], the file of
-    [ib] model_file, else the valve of [valve] and [tube]: ``zfwarp.structure.builders``), or for
-    any builder but a file's read from ``built`` (the model.h5 of a run being resumed: the very
+    Made by the builder the scene names (``zfwarp.structure.builders.scene_builder``), or for any
+    builder but a file's read from ``built`` (the model.h5 of a run being resumed: the very
     structure its first part used)."""
     return build_structure(scene, built)
 
 
-class FSIModel:
-    """Owns the solvers and the boundary models of one scene; ``step()`` advances everything."""
+def scene_end_time_s(scene, cycles: float | None = None) -> float:
+    """A run's simulated time: ``cycles`` (the command line's) of the [inlet] cycle, else the
+    scene's [time]."""
+    cycles = cycles if cycles is not None else scene.time.cycles
+    if cycles is None:
+        return scene.time.end_time_s
+    if scene.inlet is None:
+        raise ConfigError(f"{scene.source}: a duration in cycles needs an [inlet] waveform (its cycle_s)")
+    return cycles * scene.inlet.cycle_s
 
-    def __init__(self, scene, device: str, structure=None, graph: bool | None = None):
-        """``structure``: a StructureModel or a LagrangianBody, for a scene with an
-        [ib] block (``scene_structure`` loads or builds the scene's). ``graph``: from the second step
-        on, every step (and every outlet block, in ``advance``) is one captured graph, replayed; None:
-        wherever the scene and the device allow it (``graph_obstacle``)."""
-        self.scene = scene
-        self.device = device
-        self.dt_s = scene.time.dt_s
-        self.fluid = FluidSolver.from_scene(scene, device, tube_radius_cm=tube_profile(scene))
-        grid = self.fluid.grid
-        self.waveform = None
-        if scene.inlet is not None:
-            self.waveform = scene.inlet.build(scene.source)
-            self.inlet = self.waveform
-        else:
-            self.inlet = ConstantInlet(mmhg_to_dyn_cm2(scene.boundary.inlet.pressure_mmhg))
-        if scene.outlet is not None:
-            self.outlet = scene.outlet.build(self.cycle_s or 0.32, p_ventricle=self.inlet.pressure_dyn_cm2)
-        else:
-            self.outlet = ConstantOutlet(mmhg_to_dyn_cm2(scene.boundary.outlet.pressure_mmhg))
+
+class FSIModel:
+    """The fluid, an optional immersed structure and the lumens' pressure models; ``step()``
+    advances them together."""
+
+    def __init__(self, fluid: FluidSolver, *, dt_s: float, structure=None, ib: IBConfig | None = None,
+                 inlet=None, outlet=None, outlet_every_steps: int = 1, flux_disc_radius_cm: float | None = None,
+                 graph: bool | None = None, source: str = "the model"):
+        """``fluid``: a FluidSolver on its device (the model's device). ``structure``: a
+        StructureModel or a LagrangianBody, immersed as ``ib`` says (its delta function, spreading
+        and scheme; default ``IBConfig()``); None for the fluid alone. ``inlet`` / ``outlet``: the
+        lumens' pressure models (``boundary.lumens``; default 0 dyn/cm^2 each); the outlet advances
+        once every ``outlet_every_steps`` steps with the block's mean outlet flux.
+        ``flux_disc_radius_cm``: the disc of the plane z = 0 whose flux a step records
+        (``q_plane_ml_s``; None: the whole plane). ``graph``: from the second step on, every step
+        (and every outlet block, in ``advance``) is one captured graph, replayed; None: wherever the
+        fluid and the device allow it (``graph_obstacle``). ``source``: what error messages name."""
+        self.source = source
+        self.fluid = fluid
+        self.device = fluid.device
+        self.dt_s = dt_s
+        self.inlet = inlet if inlet is not None else ConstantInlet()
+        self.outlet = outlet if outlet is not None else ConstantOutlet()
+        grid = fluid.grid
 
         self.structure_model = structure
+        self.ib = None
         self.integrator = None
         self.stepper = self.fluid  # what advances the state: the fluid alone, or the coupled IB step
-        if scene.ib is not None:
-            if structure is None:
-                raise ConfigError(f"{scene.source} [ib]: no structure model given")
+        if structure is not None:
+            self.ib = ib if ib is not None else IBConfig()
             body = structure if isinstance(structure, LagrangianBody) else LagrangianBody.from_model(structure)
-            self.structure = IBStructure(body, scene.precision, device)
-            coupling = IBCoupling(grid, scene.ib.delta, device, scene.ib.spreading)
-            self.integrator = self.stepper = IBIntegrator(self.fluid, self.structure, coupling, scene.ib.scheme)
+            self.structure = IBStructure(body, fluid.precision, self.device)
+            coupling = IBCoupling(grid, self.ib.delta, self.device, self.ib.spreading)
+            self.integrator = self.stepper = IBIntegrator(self.fluid, self.structure, coupling, self.ib.scheme)
 
-        self.annulus_radius_cm = (scene.valve.radius_cm if scene.valve is not None else
-                                  scene.boundary.outlet.radius_cm if scene.boundary.outlet.shape == "disc" else None)
-        self.valve_plane = int(np.clip(round(-grid.origin_cm[2] / grid.h_cm), 0, grid.shape[2]))
-        self.outlet_every_steps = scene.outlet.update_every_steps if scene.outlet is not None else 1
+        self.flux_disc_radius_cm = flux_disc_radius_cm
+        self.flux_plane = int(np.clip(round(-grid.origin_cm[2] / grid.h_cm), 0, grid.shape[2]))
+        self.outlet_every_steps = int(outlet_every_steps)
         self.fluid.poisson.set_log_capacity(self.outlet_every_steps)
         obstacle = self.graph_obstacle()
         if graph and obstacle:
-            raise ConfigError(f"{scene.source}: a captured step (--graph on) needs {obstacle}")
+            raise ConfigError(f"{source}: a captured step (--graph on) needs {obstacle}")
         self.graph = not obstacle if graph is None else graph
-        self.graphs = StepGraphs(self._enqueue_step, self.fluid.lumen_pressure, self.outlet_every_steps, device)
+        self.graphs = StepGraphs(self._enqueue_step, self.fluid.lumen_pressure, self.outlet_every_steps, self.device)
         self.block_graph_steps = 0  # steps run as blocks of one graph (``advance``), since this object was made
-        self._fluxes = wp.zeros(3, dtype=wp.float64, device=device)
+        self._fluxes = wp.zeros(3, dtype=wp.float64, device=self.device)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
-        # the z-planes and masks of the fluxes, in the order of their slots: inlet, annulus ring, outlet
-        self._flux_planes = wp.vec3i(0, self.valve_plane, grid.shape[2])
-        masks = (self.fluid.boundary.lumen_lo, self._ring_mask(), self.fluid.boundary.lumen_hi)
-        self._flux_masks = wp.array(np.stack(masks).astype(np.int32), dtype=wp.int32, device=device)
-        block, blocks = (FLUX_BLOCK_CUDA, FLUX_BLOCKS_CUDA) if wp.get_device(device).is_cuda else (1, 1)
-        self._flux_launch = wp.launch(fluxes.z_plane_fluxes, dim=(3, blocks * block), block_dim=block, device=device,
-                                      record_cmd=True, inputs=[self.fluid.state.velocity[2], self._flux_planes,
-                                                               self._flux_masks, wp.float64(grid.h_cm ** 2),
-                                                               blocks * block, self._fluxes])
+        # the z-planes and masks of the fluxes, in the order of their slots: inlet, z = 0, outlet
+        self._flux_planes = wp.vec3i(0, self.flux_plane, grid.shape[2])
+        masks = (self.fluid.boundary.lumen_lo, self._disc_mask(), self.fluid.boundary.lumen_hi)
+        self._flux_masks = wp.array(np.stack(masks).astype(np.int32), dtype=wp.int32, device=self.device)
+        block, blocks = (FLUX_BLOCK_CUDA, FLUX_BLOCKS_CUDA) if wp.get_device(self.device).is_cuda else (1, 1)
+        self._flux_launch = wp.launch(fluxes.z_plane_fluxes, dim=(3, blocks * block), block_dim=block,
+                                      device=self.device, record_cmd=True,
+                                      inputs=[self.fluid.state.velocity[2], self._flux_planes, self._flux_masks,
+                                              wp.float64(grid.h_cm ** 2), blocks * block, self._fluxes])
         self.last = StepRecord(0, self.inlet.pressure_dyn_cm2(0.0), self.outlet.outlet_pressure_dyn_cm2(),
                                0.0, 0.0, 0.0)
 
-    @property
-    def is_valve(self) -> bool:
-        """A valve model (leaflets and tube: the valve builder's attributes), whose runs report the
-        paper's metrics."""
-        return is_valve(self.structure_model)
+    @classmethod
+    def from_scene(cls, scene, *, device: str = "cpu", structure=None, built=None,
+                   graph: bool | None = None) -> "FSIModel":
+        """The scene's model, each part from its block: the grid, the fluid, the structure (given,
+        else its builder's: ``scene_structure``, ``built`` as there), the inlet and the outlet
+        (``boundary.lumens``). Where the structure's builder gives a chamber, the fluid's damping
+        may follow it and the flux at z = 0 is measured on its disc; else on the outlet lumen's
+        disc, else over the whole plane."""
+        scene.require("grid", "fluid", "time", command="zfwarp.simulate")
+        if scene.ib is None and structure is not None:
+            raise ConfigError(f"{scene.source}: a structure was given, but the scene has no [ib] block (the delta "
+                              "function and the coupled scheme that immerse it)")
+        if scene.ib is not None and structure is None:
+            structure, _ = scene_structure(scene, built)
+        chamber = scene_chamber(scene)
+        fluid = FluidSolver.from_scene(scene, device, grid=Grid.from_scene(scene),
+                                       tube_radius_cm=chamber.radius_cm if chamber is not None else None)
+        disc = chamber.flux_disc_radius_cm if chamber is not None else None
+        if disc is None and scene.boundary.outlet.shape == "disc":
+            disc = scene.boundary.outlet.radius_cm
+        inlet = inlet_from_scene(scene)
+        return cls(fluid, dt_s=scene.time.dt_s, structure=structure, ib=scene.ib, inlet=inlet,
+                   outlet=outlet_from_scene(scene, inlet),
+                   outlet_every_steps=scene.outlet.update_every_steps if scene.outlet is not None else 1,
+                   flux_disc_radius_cm=disc, graph=graph, source=scene.source)
 
     # -- times ------------------------------------------------------------------------------------
     @property
     def cycle_s(self) -> float | None:
-        return None if self.scene.inlet is None else self.scene.inlet.cycle_s
-
-    def end_time_s(self, cycles: float | None = None) -> float:
-        """The simulated time: ``cycles`` (the command line's), else the scene's [time]."""
-        cycles = cycles if cycles is not None else self.scene.time.cycles
-        if cycles is None:
-            return self.scene.time.end_time_s
-        if self.cycle_s is None:
-            raise ConfigError(f"{self.scene.source}: a duration in cycles needs an [inlet] waveform (its cycle_s)")
-        return cycles * self.cycle_s
+        """The inlet's cycle (a waveform's period), or None for an inlet without one."""
+        return getattr(self.inlet, "period_s", None)
 
     def steps_for(self, end_time_s: float) -> int:
         return int(math.ceil(end_time_s / self.dt_s - 1e-9))
@@ -237,19 +234,19 @@ class FSIModel:
         self.stepper.account_step(dt)
         iterations = self.last.cg_iterations if self.graph else self.fluid.poisson.finish()
         self._block_steps += 1
-        q_in, q_valve, q_out = self.last.q_inlet_ml_s, self.last.q_valve_ml_s, self.last.q_outlet_ml_s
+        q_in, q_plane, q_out = self.last.q_inlet_ml_s, self.last.q_plane_ml_s, self.last.q_outlet_ml_s
         if self._block_steps == self.outlet_every_steps:
-            q_in, q_valve, q_out = (float(q) / self._block_steps for q in self._fluxes.numpy())
+            q_in, q_plane, q_out = (float(q) / self._block_steps for q in self._fluxes.numpy())
             if self.graph:
                 iterations = self.fluid.poisson.finish()
             self.outlet.advance(self._block_steps * dt, q_out)
             self._fluxes.zero_()
             self._block_steps = 0
-        self.last = StepRecord(iterations, p_v, p_ao, q_in, q_valve, q_out)
+        self.last = StepRecord(iterations, p_v, p_ao, q_in, q_plane, q_out)
         return self.last
 
     def graph_obstacle(self) -> str | None:
-        """What keeps this scene's step from being captured, or None."""
+        """What keeps this model's step from being captured, or None."""
         if self.fluid.poisson.singular:
             return "a pressure system with a lumen (a closed box removes the mean on the host)"
         if wp.get_device(self.device).is_cuda and not wp.is_conditional_graph_supported():
@@ -261,7 +258,7 @@ class FSIModel:
         self._flux_launch.launch()
 
     def fluxes_ml_s(self) -> tuple[float, float, float]:
-        """(inlet, annulus ring, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
+        """(inlet, disc of z = 0, outlet) volume fluxes along +z (cm^3/s = ml/s) of the present velocity;
         the block's running sums are left as they are."""
         self._probe.zero_()
         self._flux_launch.set_param_by_name("out", self._probe)
@@ -269,11 +266,11 @@ class FSIModel:
         self._flux_launch.set_param_by_name("out", self._fluxes)
         return tuple(float(q) for q in self._probe.numpy())
 
-    def _ring_mask(self) -> np.ndarray:
+    def _disc_mask(self) -> np.ndarray:
         grid = self.fluid.grid
-        if self.annulus_radius_cm is None:
+        if self.flux_disc_radius_cm is None:
             return np.ones(grid.shape[:2], dtype=bool)
-        return lumen_mask(grid, LumenConfig(shape="disc", radius_cm=self.annulus_radius_cm))
+        return lumen_mask(grid, LumenConfig(shape="disc", radius_cm=self.flux_disc_radius_cm))
 
     # -- diagnostics --------------------------------------------------------------------------------
     def positions_numpy(self) -> np.ndarray | None:

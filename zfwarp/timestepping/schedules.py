@@ -1,11 +1,12 @@
-"""When something happens during a run: every N steps, every T seconds of simulated time, or every
-T seconds of wall time. One idea for the writers, the checkpoints, the stability check, the progress
-line and user callbacks.
+"""When something happens during a run: every N steps, every T seconds of simulated time, every T
+seconds of wall time, or at every stop of the loop. One idea for the writers, the checkpoints, the
+stability check, the progress line, the wall-time limit and user callbacks.
 
 A schedule is bound to the run's time step once (``bind``) and then answers two questions: is it
 due after step ``n`` (``due``), and at which step is it next due (``next_step``), so that the run
 loop can stop the device there and run the steps in between as captured blocks. A wall-time
-schedule has no next step: it is looked at whenever the loop has stopped anyway.
+schedule, and ``EveryStop``, have no next step: they are looked at whenever the loop has stopped
+anyway.
 """
 
 from __future__ import annotations
@@ -49,6 +50,23 @@ class TimeInterval(IterationInterval):
 
     def __repr__(self) -> str:
         return f"TimeInterval({self.interval_s:g} s)"
+
+
+class EveryStop:
+    """Due whenever the run loop stops the device (every check, sample or snapshot, and the end):
+    for what only looks, as the progress line and the wall-time limit do. It has no step of its own."""
+
+    def bind(self, dt_s: float) -> "EveryStop":
+        return self
+
+    def due(self, step: int) -> bool:
+        return True
+
+    def next_step(self, step: int) -> None:
+        return None
+
+    def __repr__(self) -> str:
+        return "EveryStop()"
 
 
 class WallTimeInterval:

@@ -1,28 +1,29 @@
-"""The run loop: a model stepped to a stop time, with writers, callbacks, a stability check, a
-progress line and checkpoints, each on its schedule (``schedules``).
+"""The run loop: a model stepped to a stop time, with writers and callbacks, each on its schedule
+(``schedules``): the stability check, the progress line, the checkpointer and the wall-time limit
+among them.
 
-    model = FSIModel(scene, "cpu", structure)
+    model = FSIModel.from_scene(scene, device="cpu")
     sim = Simulation(model, stop_time_s=0.32, callbacks=[Callback(report, TimeInterval(0.01))])
     sim.run()
 
-After step n the loop, in this order: checks the state (the stability monitor's schedule, and
-before anything reads the device, so nothing non-finite reaches an output); runs each writer, then
-each callback, that is due; after a run of steps, updates the progress and writes a checkpoint if
-one is due, the run has ended, a stop was asked for (SIGINT, SIGTERM) or the wall-time limit has
-passed. Between two such steps the model runs as many steps as it likes at once (captured outlet
-blocks), since nothing reads the device there.
+After a run of steps the loop, in this order: checks the state where the stability monitor, or
+anything on a schedule of steps, is due (before anything reads the device, so nothing non-finite
+reaches an output); runs each writer, then each callback, that is due; then each writer that
+``saves_state`` (the checkpointer) if it is due, the run has ended or a stop was asked for (SIGINT,
+SIGTERM, or a callback's ``request_stop``, as the wall-time limit's); and stops where asked. Between
+two stops the model runs as many steps as it likes at once (captured outlet blocks), since nothing
+reads the device there.
 """
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
-from pathlib import Path
+from collections.abc import Callable
 
 from zfwarp.config.errors import InstabilityError, Interrupted, SolverError
-from zfwarp.output.signals import StopRequest
-from zfwarp.timestepping.schedules import IterationInterval
+from zfwarp.timestepping.schedules import EveryStop
+from zfwarp.timestepping.signals import StopRequest
 from zfwarp.timestepping.stability import LastGoodState, StabilityMonitor
 
 
@@ -34,36 +35,52 @@ class WallTimeLimit(Interrupted):
         super().__init__(message, 75)
 
 
+class WallTimeStop:
+    """A callback that stops the run once ``limit_s`` of wall time has passed since it started (a
+    cluster job's limit): the checkpointer writes, then the run raises WallTimeLimit."""
+
+    def __init__(self, limit_s: float):
+        if not limit_s > 0:
+            raise ValueError(f"WallTimeStop({limit_s}): expected a positive number of seconds")
+        self.limit_s = float(limit_s)
+        self.schedule = EveryStop()
+
+    def __call__(self, sim) -> None:
+        if time.perf_counter() - sim.started > self.limit_s and sim.step < sim.stop_step:
+            limit = self.limit_s
+            sim.request_stop("wall-time limit", lambda where: WallTimeLimit(
+                f"stopped at the wall-time limit of {limit:g} s {where}"))
+
+
 class Simulation:
     """Steps ``model`` (a ``FSIModel``) until ``stop_step`` or ``stop_time_s``.
 
     ``writers`` (``callbacks.Writer``s) and ``callbacks`` (``Callback``s): each has a ``schedule``
-    and ``__call__(sim)``, run in the order given; a writer also has ``state()``, ``flush()`` and
-    ``close(stopped)``. ``checkpointer``: an ``output.writers.Checkpointer``, or None for no
-    checkpoints. ``stability``: a StabilityMonitor (default: the scene's [stability]); ``out``: where
-    a failed run writes ``last_good_state.h5`` (None: nowhere). ``progress``: an object with
-    ``update(sim, steps)`` and ``close()``, or None. ``wall_time_limit_s``: stop with a checkpoint
-    once this much wall time has passed (a cluster job's limit)."""
+    and ``__call__(sim)``, run in the order given; a writer also has ``state()``, ``flush()``,
+    ``unstable(sim)`` and ``close(stopped)``, and runs after the others, and also at the end and
+    at a stop, where it ``saves_state`` (the checkpointer). A ``StabilityMonitor`` among the
+    callbacks is the run's stability check (default: ``StabilityMonitor()``), run before anything
+    else that is due; ``WallTimeStop`` among them stops the run at a wall-time limit."""
 
     def __init__(self, model, *, stop_step: int | None = None, stop_time_s: float | None = None, writers=(),
-                 callbacks=(), checkpointer=None, stability: StabilityMonitor | None = None,
-                 out: Path | None = None, progress=None, wall_time_limit_s: float | None = None):
+                 callbacks=()):
         if (stop_step is None) == (stop_time_s is None):
             raise ValueError("Simulation: give one of stop_step and stop_time_s")
         self.model = model
         self.stop_step = stop_step if stop_step is not None else model.steps_for(stop_time_s)
-        self.writers, self.callbacks = list(writers), list(callbacks)
-        self.checkpointer = checkpointer
-        self.monitor = stability or StabilityMonitor.from_config(model.scene.stability)
-        self.monitor_schedule = IterationInterval(self.monitor.every)
-        self.out = out
-        self.progress = progress
-        self.wall_time_limit_s = wall_time_limit_s
+        self.writers = list(writers)
+        monitors = [c for c in callbacks if isinstance(c, StabilityMonitor)]
+        if len(monitors) > 1:
+            raise ValueError("Simulation: expected at most one StabilityMonitor among the callbacks")
+        self.monitor = monitors[0] if monitors else StabilityMonitor()
+        self.callbacks = [c for c in callbacks if not isinstance(c, StabilityMonitor)]
         self.record = model.last  # the last step's StepRecord
         self.max_speed_cm_s = 0.0  # at the last stability check
-        for item in (*self.writers, *self.callbacks, *([checkpointer] if checkpointer else [])):
+        for item in (self.monitor, *self.writers, *self.callbacks):
             item.schedule.bind(model.dt_s)
-        self._last_good = None
+        self.started = None  # the wall time (perf_counter) the run started at
+        self.last_good = None  # the state at the last passed check (``stability.LastGoodState``)
+        self._stop = None  # (why, the error to raise given where) of a callback's request_stop
 
     @property
     def step(self) -> int:
@@ -73,38 +90,42 @@ class Simulation:
     def time_s(self) -> float:
         return self.model.time_s
 
+    def request_stop(self, why: str, error: Callable[[str], Interrupted]) -> None:
+        """Stop after the steps just taken, once the writers that save state have: ``why`` is what
+        the writers' ``close`` is told, ``error(where)`` the Interrupted the run then raises."""
+        self._stop = (why, error)
+
     def check_stability(self) -> float:
         """Check the state now (InstabilityError if it is bad) and keep it as the last good one;
         returns the largest fluid speed (cm/s)."""
         m = self.model
         self.max_speed_cm_s = self.monitor.check(m.step_count, m.time_s, m.dt_s, m.fluid.state.velocity,
                                                  m.integrator.structure.positions if m.integrator else None)
-        self._last_good.capture(m.step_count, m.time_s)
+        self.last_good.capture(m.step_count, m.time_s)
         return self.max_speed_cm_s
 
     def _next_stop(self, n: int) -> int:
         """The next step after ``n`` at which something reads the device."""
-        schedules = [self.monitor_schedule, *(item.schedule for item in (*self.writers, *self.callbacks))]
-        if self.checkpointer is not None:
-            schedules.append(self.checkpointer.schedule)
-        stops = [s.next_step(n) for s in schedules]
+        stops = [item.schedule.next_step(n) for item in (self.monitor, *self.writers, *self.callbacks)]
         return min([self.stop_step, *(s for s in stops if s is not None)])
 
     def run(self) -> None:
         """Step to ``stop_step``. Raises InstabilityError when the state goes bad or a solve fails
-        (after writing the last good state where ``out`` is given), or Interrupted on SIGINT, SIGTERM
-        or the wall-time limit (after writing a checkpoint where there is a checkpointer)."""
+        (after each writer's ``unstable``), or Interrupted on SIGINT, SIGTERM or a requested stop
+        (after the writers that save state have written)."""
         model = self.model
-        self._last_good = LastGoodState(model)  # on the device; read back only if the run fails
-        self._last_good.capture(model.step_count, model.time_s)
-        started = time.perf_counter()
+        self.last_good = LastGoodState(model)  # on the device; read back only if the run fails
+        self.last_good.capture(model.step_count, model.time_s)
+        self.started = time.perf_counter()
+        self._stop = None
         stopped = None
         signals = StopRequest() if threading.current_thread() is threading.main_thread() else _NoSignals()
+        saving = [w for w in self.writers if getattr(w, "saves_state", False)]
+        looking = [w for w in self.writers if w not in saving]
         try:
             with signals as stop:
                 n = model.step_count
                 while n < self.stop_step:
-                    path = None
                     try:
                         records = model.advance(self._next_stop(n) - n)
                     except SolverError as err:
@@ -112,41 +133,30 @@ class Simulation:
                                                f"{err}") from None
                     n += len(records)
                     self.record = records[-1]
-                    self._after_step(n)
-                    if self.progress is not None:
-                        self.progress.update(self, len(records))
-                    late = self.wall_time_limit_s is not None and time.perf_counter() - started > self.wall_time_limit_s
-                    if self.checkpointer is not None and (self.checkpointer.schedule.due(n) or n == self.stop_step
-                                                          or stop.requested or late):
-                        path = self.checkpointer(self)
+                    due = [item for item in (*looking, *self.callbacks) if item.schedule.due(n)]
+                    # what is due at every stop (the progress line) only looks: it asks for no check
+                    reads = any(not isinstance(item.schedule, EveryStop) for item in due)
+                    if reads or self.monitor.schedule.due(n) or n == self.stop_step:
+                        self.check_stability()
+                    for item in due:
+                        item(self)
+                    paths = [w(self) for w in saving
+                             if w.schedule.due(n) or n == self.stop_step or stop.requested or self._stop]
+                    where = f"at step {n}, t = {model.time_s:.6g} s" + _wrote(paths)
                     if stop.requested:
                         stopped = stop.name
-                        raise stop.error(f"at step {n}, t = {model.time_s:.6g} s" + _wrote(path))
-                    if late and n < self.stop_step:
-                        stopped = "wall-time limit"
-                        raise WallTimeLimit(f"stopped at the wall-time limit of {self.wall_time_limit_s:g} s at step "
-                                            f"{n}, t = {model.time_s:.6g} s" + _wrote(path))
+                        raise stop.error(where)
+                    if self._stop is not None:
+                        stopped, error = self._stop
+                        raise error(where)
         except InstabilityError:
             stopped = "unstable"
-            if self.out is not None:
-                # what was computed up to the last good check is kept (every time-series row is at a check)
-                self._last_good.write(self.out / "last_good_state.h5", model.scene.hash)
-                print(f"wrote the last good state (step {self._last_good.step}) to {self.out}/last_good_state.h5 "
-                      f"and the time series up to it to {self.out}/timeseries.h5", file=sys.stderr)
+            for writer in self.writers:
+                writer.unstable(self)
             raise
         finally:
-            if self.progress is not None:
-                self.progress.close()
             for writer in self.writers:
                 writer.close(stopped)
-
-    def _after_step(self, n: int) -> None:
-        """What is due after step ``n`` (the loop stops there whenever anything is)."""
-        due = [item for item in (*self.writers, *self.callbacks) if item.schedule.due(n)]
-        if due or self.monitor_schedule.due(n) or n == self.stop_step:
-            self.check_stability()
-        for item in due:
-            item(self)
 
     def writer_state(self) -> dict:
         """What a checkpoint keeps of the writers (their files hold the rest; flushed first)."""
@@ -169,5 +179,6 @@ class _NoSignals:
         return False
 
 
-def _wrote(path) -> str:
-    return f"; wrote {path}: continue with --resume" if path is not None else ""
+def _wrote(paths) -> str:
+    written = [str(p) for p in paths if p is not None]
+    return f"; wrote {', '.join(written)}: continue with --resume" if written else ""

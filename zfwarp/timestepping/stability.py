@@ -6,7 +6,7 @@ steps at the largest fluid speed and the point positions and raises InstabilityE
 naming the step, the time, the quantity, the value and a smaller time step to try. Given device
 arrays it reduces them on the device (``kernels/arrays.py``) and reads back three numbers, not the
 state. ``LastGoodState`` keeps a device copy of the state at the last passed check, copied to the
-host only when a run fails (``last_good_state.h5``).
+host only when a run fails (``output.writers.LastGoodStateWriter`` writes it, last_good_state.h5).
 """
 
 from __future__ import annotations
@@ -19,18 +19,28 @@ import warp as wp
 from zfwarp.config.device import host_float64
 from zfwarp.config.errors import InstabilityError
 from zfwarp.kernels import arrays as k
-from zfwarp.output import write_state
 from zfwarp.timestepping.config import StabilityConfig
+from zfwarp.timestepping.schedules import IterationInterval
 
 
 class StabilityMonitor:
+    """The run's stability check, on its ``schedule`` (every ``every`` steps; the run loop checks at
+    every other stop too); among ``Simulation``'s callbacks, it replaces the default one."""
+
     @classmethod
     def from_config(cls, cfg: StabilityConfig) -> "StabilityMonitor":
         return cls(cfg.max_speed_cm_s, cfg.check_every)
 
-    def __init__(self, max_speed_cm_s: float, every: int = 10):
+    @classmethod
+    def from_scene(cls, scene) -> "StabilityMonitor":
+        """The check of the scene's [stability] block."""
+        return cls.from_config(scene.stability)
+
+    def __init__(self, max_speed_cm_s: float = StabilityConfig.max_speed_cm_s,
+                 every: int = StabilityConfig.check_every):
         self.max_speed_cm_s = max_speed_cm_s
         self.every = max(1, every)
+        self.schedule = IterationInterval(self.every)
         self._reductions = {}  # the DeviceReduction of each set of arrays checked, by their identity
 
     def due(self, step: int) -> bool:
@@ -113,11 +123,6 @@ class LastGoodState:
 
     def host_arrays(self) -> dict[str, np.ndarray]:
         return host_float64(self._copies)
-
-    def write(self, path, scene_hash: str) -> None:
-        """``path`` (last_good_state.h5): the arrays and the step, time and scene hash, as attributes."""
-
-        write_state(path, self.host_arrays(), {"step": self.step, "time_s": self.time_s, "scene_hash": scene_hash})
 
 
 def _host(array) -> np.ndarray:

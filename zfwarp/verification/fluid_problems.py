@@ -16,7 +16,7 @@ from zfwarp.fluid.config import LumenConfig
 from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.poisson import PressureSolver
 from zfwarp.fluid.solver import FluidSolver
-from zfwarp.verification import exact
+from zfwarp.analysis import exact
 from zfwarp.verification.registry import bounds_of, judged
 from zfwarp.verification.rows import Row, convergence
 

@@ -18,6 +18,8 @@ from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.solver import FluidSolver
 from zfwarp.kernels import delta
 from zfwarp.structure.body import IBStructure, LagrangianBody
+from zfwarp.structure.builders.membrane import (ICOSAHEDRON_FACES, ICOSAHEDRON_POINTS, enclosed_volume_cm3,
+                                                triangle_edges)
 from zfwarp.structure.model import LAW_LINEAR
 from zfwarp.timestepping.integrator import IBIntegrator
 from zfwarp.timestepping.stability import StabilityMonitor
@@ -127,14 +129,11 @@ def ib_interp_order(device: str, precision: str, quick: bool) -> list[Row]:
 
 
 def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unit-sphere triangulation: an icosahedron subdivided ``level`` times. (vertices, triangles)."""
-    t = (1.0 + 5 ** 0.5) / 2.0
-    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
-             (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
-             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
-             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
-    points = [np.array(v, float) / np.linalg.norm(v) for v in verts]
+    """Unit-sphere triangulation: the membrane builders' icosahedron subdivided ``level`` times, each
+    new point pushed onto the sphere as it is made (the builders' geodesic sphere pushes them once, at
+    the end: other points). (vertices, triangles)."""
+    points = [v / np.linalg.norm(v) for v in ICOSAHEDRON_POINTS]
+    faces = [tuple(int(i) for i in face) for face in ICOSAHEDRON_FACES]
     for _ in range(level):
         midpoint = {}
 
@@ -168,7 +167,7 @@ def sphere_membrane(centre, radius_cm: float, spacing_cm: float, sigma_dyn_cm: f
     that the membrane's isotropic tension (sum of T L over twice the area) is ``sigma_dyn_cm``.
     Returns (body, triangles)."""
     unit, tri = icosphere(icosphere_level(radius_cm, spacing_cm))
-    edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+    edges = triangle_edges(tri)
     points = np.asarray(centre) + radius_cm * unit
     length = np.linalg.norm(points[edges[:, 1]] - points[edges[:, 0]], axis=1)
     rest = 1e-3 * length
@@ -177,10 +176,6 @@ def sphere_membrane(centre, radius_cm: float, spacing_cm: float, sigma_dyn_cm: f
     body = LagrangianBody(points, edges, np.full(len(edges), LAW_LINEAR), rest, kappa,
                           np.zeros(len(edges)), np.zeros(0, int), np.zeros(0), np.zeros((0, 3)))
     return body, tri
-
-
-def enclosed_volume(points: np.ndarray, tri: np.ndarray) -> float:
-    return float(np.sum(np.einsum("ij,ij->i", points[tri[:, 0]], np.cross(points[tri[:, 1]], points[tri[:, 2]]))) / 6.0)
 
 
 SIGMA_DYN_CM = 10.0  # about the leaflets' design tension p r
@@ -221,14 +216,14 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
         body, tri = sphere_membrane(centre, radius, 0.5 * h, SIGMA_DYN_CM)
         structure = IBStructure(body, precision, device)
         integrator = IBIntegrator(fluid, structure, IBCoupling(fluid.grid, "IB_5", device))
-        volume0 = enclosed_volume(body.points_cm, tri)
+        volume0 = enclosed_volume_cm3(body.points_cm, tri)
         steps = 100
         for _ in range(steps):
             integrator.step(dt, 0.0, 0.0)
         x = integrator.positions_numpy()
         length = np.linalg.norm(x[body.link_ends[:, 1]] - x[body.link_ends[:, 0]], axis=1)
         tension = body.link_kappa_dyn * (length / body.link_rest_length_cm - 1.0)
-        volume = enclosed_volume(x, tri)
+        volume = enclosed_volume_cm3(x, tri)
         dp_exact = float(np.sum(tension * length)) / (3.0 * volume)
         p = fluid.pressure_numpy()
         c = [fluid.grid.cell_centres(a) - centre[a] for a in range(3)]
@@ -244,7 +239,7 @@ def membrane_laplace(device: str, precision: str, quick: bool) -> list[Row]:
 
 
 def volume_gradient(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """d enclosed_volume / d points."""
+    """d enclosed_volume_cm3 / d points."""
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
     grad = np.zeros_like(points)
     for corner, term in zip(tri.T, (np.cross(b, c), np.cross(c, a), np.cross(a, b))):
@@ -265,12 +260,12 @@ def network_equilibrium(level: int) -> np.ndarray:
     ends, rest = body.link_ends, body.link_rest_length_cm
     stiffness = body.link_kappa_dyn / rest
     start = body.points_cm
-    volume = enclosed_volume(start, tri)
+    volume = enclosed_volume_cm3(start, tri)
 
     def scaled(flat):
         z = flat.reshape(-1, 3)
         z = z - z.mean(axis=0)
-        return z, (volume / enclosed_volume(z, tri)) ** (1.0 / 3.0)
+        return z, (volume / enclosed_volume_cm3(z, tri)) ** (1.0 / 3.0)
 
     def energy(flat):
         z, scale = scaled(flat)
@@ -280,7 +275,7 @@ def network_equilibrium(level: int) -> np.ndarray:
         grad_x = np.zeros_like(z)
         np.add.at(grad_x, ends[:, 1], pull)
         np.add.at(grad_x, ends[:, 0], -pull)
-        d_scale = -scale / (3.0 * enclosed_volume(z, tri)) * volume_gradient(z, tri)
+        d_scale = -scale / (3.0 * enclosed_volume_cm3(z, tri)) * volume_gradient(z, tri)
         grad_z = scale * grad_x + np.sum(grad_x * z) * d_scale
         return 0.5 * np.sum(stiffness * (length - rest) ** 2), (grad_z - grad_z.mean(axis=0)).ravel()
 
@@ -325,17 +320,17 @@ def membrane_relaxation(device: str, precision: str, quick: bool) -> list[Row]:
         fluid = closed_box(n, width, dt, precision, device, 1e-10)
         centre = np.full(3, width / 2)
         body, tri = sphere_membrane(centre, radius, 0.5 * h, SIGMA_DYN_CM)
-        volume_sphere = enclosed_volume(body.points_cm, tri)
+        volume_sphere = enclosed_volume_cm3(body.points_cm, tri)
         body.points_cm = centre + (body.points_cm - centre) * stretch
-        volume0 = enclosed_volume(body.points_cm, tri)
+        volume0 = enclosed_volume_cm3(body.points_cm, tri)
         integrator = IBIntegrator(fluid, IBStructure(body, precision, device), IBCoupling(fluid.grid, "IB_4", device))
         steps = int(round(t_end / dt))
         volume_change = 0.0
         for _ in range(steps):
             integrator.step(dt, 0.0, 0.0)
             x = integrator.positions_numpy()
-            volume_change = max(volume_change, abs(enclosed_volume(x, tri) / volume0 - 1.0))
-        volume_end = enclosed_volume(x, tri)
+            volume_change = max(volume_change, abs(enclosed_volume_cm3(x, tri) / volume0 - 1.0))
+        volume_end = enclosed_volume_cm3(x, tri)
         equilibrium = np.linalg.norm(network_equilibrium(icosphere_level(radius, 0.5 * h)), axis=1)
         mean_ratio, spread_eq = equilibrium.mean(), equilibrium.std() / equilibrium.mean()
         radius_eq = mean_ratio * radius * (volume_end / volume_sphere) ** (1.0 / 3.0)

@@ -3,9 +3,10 @@ chosen by the scene's ``[structure] builder = "NAME"``, its settings in ``[struc
 
 A builder is a module with a ``BUILDER`` (or several): its name, the dataclass of its settings
 block (None where it reads other blocks, as the valve's reads [valve] and [tube]) and its
-``build(scene, settings) -> (StructureModel, where it came from)``. Adding one is the module, its
-entry in ``BUILDERS`` and its block's line in ``zfwarp.structure.config.StructureConfig``
-(docs/architecture.md, "How to add a structure").
+``build(scene, settings) -> (StructureModel, where it came from)``, and where its structure sits in
+a vessel, the ``Chamber`` the fluid sees. Adding one is the module, its entry in ``BUILDERS`` and
+its block's line in ``zfwarp.structure.config.StructureConfig`` (docs/architecture.md, "How to add a
+structure").
 """
 
 from __future__ import annotations
@@ -17,11 +18,23 @@ from zfwarp.config.errors import ConfigError
 
 
 @dataclass(frozen=True)
+class Chamber:
+    """The vessel a structure sits in, as the fluid sees it: ``radius_cm`` (z in cm -> its inner
+    radius, cm), which damping that follows the vessel reads, or None; and ``flux_disc_radius_cm``,
+    the disc of the plane z = 0 the flux through the structure is measured on (None: the whole
+    plane)."""
+
+    radius_cm: Callable | None = None
+    flux_disc_radius_cm: float | None = None
+
+
+@dataclass(frozen=True)
 class Builder:
     name: str
     what: str                  # one line: what it builds
     settings: type | None      # the dataclass of [structure.NAME], or None
     build: Callable            # (scene, settings or None) -> (StructureModel, source)
+    chamber: Callable | None = None  # scene -> the Chamber its structure sits in, where it has one
 
 
 def link_spacing_cm(settings, scene) -> float:
@@ -77,3 +90,12 @@ def build_structure(scene, built=None):
         # a builder with required keys has refused a [structure] without its block
         settings = getattr(scene.structure, name) or builder.settings()
     return builder.build(scene, settings)
+
+
+def scene_chamber(scene) -> Chamber | None:
+    """The chamber of the scene's structure, as its builder gives it; None without an [ib] block or
+    for a builder without one."""
+    if scene.ib is None:
+        return None
+    chamber = BUILDERS[scene_builder(scene)].chamber
+    return chamber(scene) if chamber is not None else None

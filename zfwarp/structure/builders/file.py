@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from zfwarp.config.parse import input_path, option
-from zfwarp.structure.builders import Builder
+from zfwarp.structure.builders import Builder, valve
 from zfwarp.structure.model import read_model
 
 
@@ -25,4 +25,10 @@ def build(scene, settings: FileSettings | None):
     return read_model(path, f"{key} = {str(path)!r}"), str(path)
 
 
-BUILDER = Builder("file", "a zfwarp structure model file (model.h5)", FileSettings, build)
+def chamber(scene):
+    """A valve's file (``zfwarp build-valve``) sits in the chamber of the scene's [valve] and [tube],
+    where the scene has them."""
+    return valve.chamber(scene)
+
+
+BUILDER = Builder("file", "a zfwarp structure model file (model.h5)", FileSettings, build, chamber)

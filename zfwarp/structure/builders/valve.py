@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import time
 
-from zfwarp.structure.builders import Builder
+import numpy as np
+
+from zfwarp.structure.builders import Builder, Chamber
 
 
 def build(scene, settings=None):
@@ -19,5 +21,20 @@ def build(scene, settings=None):
     return model, f"built from [valve] and [tube] in {time.perf_counter() - started:.1f} s"
 
 
+def chamber(scene) -> Chamber | None:
+    """The test chamber: the tube's inner radius along z where the scene has a [tube]; the flux
+    through the valve is measured on its annulus, the disc of the valve's radius at z = 0. None
+    without [valve] (a structure given by hand to a scene that would build a valve)."""
+    from zfwarp.valve.tube import tube_radius
+
+    if scene.valve is None:
+        return None
+    radius = None
+    if scene.tube is not None:
+        def radius(z):
+            return tube_radius(scene.tube, scene.valve, np.asarray(z, dtype=float))
+    return Chamber(radius, scene.valve.radius_cm)
+
+
 BUILDER = Builder("valve", "the valve and its test chamber, from [valve] and [tube] (design-based elasticity)",
-                  None, build)
+                  None, build, chamber)

@@ -16,14 +16,16 @@ wp.config.enable_backward = False
 wp.config.log_level = wp.LOG_WARNING
 
 REAL_TYPES = (wp.float32, wp.float64)
-#: the argument names that hold 3-vectors (points, forces, velocities at points) in point kernels
-POINT_ARRAYS = ("points", "forces", "out", "x", "y", "target_position", "curvature")
+
+
+def _is_generic_array(annotation) -> bool:
+    return wp.types.is_array(annotation) and annotation.dtype is Any
 
 
 def _concrete(annotation, scalar):
     if annotation is Any:
         return scalar
-    if wp.types.is_array(annotation) and annotation.dtype is Any:
+    if _is_generic_array(annotation):
         return type(annotation)(dtype=scalar, ndim=annotation.ndim)
     return annotation
 
@@ -35,11 +37,13 @@ def declare_real_overloads(*kernels) -> None:
             wp.overload(kernel, [_concrete(arg.type, scalar) for arg in kernel.adj.args])
 
 
-def declare_point_overloads(*kernels) -> None:
-    """Declare each kernel's float32 and float64 overload for point kernels: an ``Any`` array whose
-    name is one of ``POINT_ARRAYS`` holds 3-vectors of the precision, every other ``Any`` its scalar."""
-    for kernel in kernels:
-        for scalar, vec in ((wp.float32, wp.vec3f), (wp.float64, wp.vec3d)):
-            wp.overload(kernel, [_concrete(arg.type, vec if arg.label in POINT_ARRAYS else scalar)
-                                 for arg in kernel.adj.args])
-
+def declare_point_overloads(kernel, *vectors: str) -> None:
+    """Declare a point kernel's float32 and float64 overload: its ``Any`` arrays named in ``vectors``
+    hold 3-vectors of the precision (points, forces, velocities at points), every other ``Any`` its
+    scalar. A name that is not one of the kernel's ``Any`` arrays is a TypeError."""
+    generic = {arg.label for arg in kernel.adj.args if _is_generic_array(arg.type)}
+    if not set(vectors) <= generic:
+        raise TypeError(f"{kernel.key}: {', '.join(sorted(set(vectors) - generic))} not among its Any arrays "
+                        f"({', '.join(sorted(generic))})")
+    for scalar, vec in ((wp.float32, wp.vec3f), (wp.float64, wp.vec3d)):
+        wp.overload(kernel, [_concrete(arg.type, vec if arg.label in vectors else scalar) for arg in kernel.adj.args])

@@ -1,4 +1,5 @@
-"""Exact solutions used by the verification problems (float64 numpy, independent of the solver).
+"""Exact solutions the verification problems and a duct run's summary compare with (float64 numpy,
+independent of the solver).
 
 Rectangular duct -a < x < a, -b < y < b, driven by a uniform pressure gradient G = -dp/dz, no-slip
 walls, fluid of viscosity mu and kinematic viscosity nu (series of White, Viscous Fluid Flow, 3-48).
