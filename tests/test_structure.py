@@ -233,7 +233,7 @@ def test_a_scene_chooses_its_builder_and_the_spacing_defaults_to_half_h():
      "[structure]: builder = 'sphere': expected a [structure.sphere] block (with center_cm, radius_cm, tension_dyn_cm)"),
     ({"structure": {**SPHERE["structure"], "builder": "tube"}},
      "[structure]: [structure.sphere] is the sphere builder's, and builder = 'tube': expected builder = 'sphere'"),
-    ({"structure": {"builder": "cube"}}, "[structure] builder = 'cube': expected one of 'valve', 'file', 'ibamr'"),
+    ({"structure": {"builder": "cube"}}, "[structure] builder = 'cube': expected one of 'file', 'ibamr', 'sphere'"),
 ])
 def test_a_structure_block_that_does_not_fit_its_builder_is_refused(change, words):
     with pytest.raises(ConfigError) as err:

@@ -62,7 +62,7 @@ def _parse(argv):
                         "solver rows; step: a scene's whole FSI step and its phases (needs --scene)")
     parser.add_argument("--scene", type=Path, help="with --only poisson: the pressure system of this scene file "
                         "(its grid, lumens, solid cells, rtol) instead of the bench scene; with --only step: the "
-                        "scene whose step is timed (its structure built from [valve] or read from [ib] model_file)")
+                        "scene whose step is timed (its structure made by the scene's builder)")
     parser.add_argument("--points", help="the IB rows' point counts as N,N,... (default 100000,600000 on CUDA, "
                         "10000 on the CPU)")
     args = parser.parse_args(argv)

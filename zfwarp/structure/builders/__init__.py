@@ -1,16 +1,18 @@
 """The structure builders: each makes a ``StructureModel`` from a scene, registered by name and
 chosen by the scene's ``[structure] builder = "NAME"``, its settings in ``[structure.NAME]``.
 
-A builder is a module with a ``BUILDER`` (or several): its name, the dataclass of its settings
-block (None where it reads other blocks, as the valve's reads [valve] and [tube]) and its
-``build(scene, settings) -> (StructureModel, where it came from)``, and where its structure sits in
-a vessel, the ``Chamber`` the fluid sees. Adding one is the module, its entry in ``BUILDERS`` and
-its block's line in ``zfwarp.structure.config.StructureConfig`` (docs/architecture.md, "How to add a
-structure").
+A builder is a module of this package with a ``Builder`` (or several): its name, the dataclass of
+its settings block (None where it reads other blocks, as the valve's reads [valve] and [tube]) and
+its ``build(scene, settings) -> (StructureModel, where it came from)``, and where its structure sits
+in a vessel, the ``Chamber`` the fluid sees. ``BUILDERS`` finds every module's, and
+``zfwarp.structure.config.StructureConfig`` has a block for each: adding a structure is the module
+alone (docs/architecture.md, "How to add a structure").
 """
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -49,10 +51,16 @@ def link_spacing_cm(settings, scene) -> float:
 
 
 def _registry() -> dict[str, Builder]:
-    from zfwarp.structure.builders import file, ibamr, membrane, tube, valve
-
-    return {b.name: b for b in (valve.BUILDER, file.BUILDER, ibamr.BUILDER, membrane.SPHERE, membrane.ELLIPSOID,
-                                tube.BUILDER)}
+    """Every ``Builder`` of the package's modules, by name, the modules in alphabetical order (so
+    the scene's documentation lists them in an order that does not depend on the file system)."""
+    found = {}
+    for module in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        for value in vars(importlib.import_module(f"{__name__}.{module.name}")).values():
+            if isinstance(value, Builder):
+                if found.setdefault(value.name, value) is not value:
+                    raise ValueError(f"two structure builders are named {value.name!r}: expected one "
+                                     f"(zfwarp.structure.builders.{module.name} has the second)")
+    return found
 
 
 BUILDERS = _registry()
