@@ -57,19 +57,18 @@ def wall_ms(fn, count: int, device: str) -> float:
 class CpuActivityTiming:
     """Warp's activity timing (``wp.timing_begin``) is CUDA's alone. A CPU launch runs to its end
     before it returns, so its wall time is its time: this wraps the launches (recorded and direct),
-    the memsets and the copies while it is entered, adding each one's wall time to its name."""
+    the memsets and the copies while it is entered, keeping each call's wall time (ms) by name in
+    ``calls``."""
 
     def __init__(self):
-        self.total, self.count = defaultdict(float), defaultdict(int)
+        self.calls = defaultdict(list)
 
     def _timed(self, name_of, fn):
         def wrapper(*args, **kwargs):
             t0 = time.perf_counter()
             result = fn(*args, **kwargs)
             if not kwargs.get("record_cmd"):  # recording a launch runs nothing
-                name = name_of(args)
-                self.total[name] += 1e3 * (time.perf_counter() - t0)
-                self.count[name] += 1
+                self.calls[name_of(args)].append(1e3 * (time.perf_counter() - t0))
             return result
         return wrapper
 
@@ -106,7 +105,8 @@ def kernel_table(scene, model, device: str, steps: int, state: dict) -> tuple[li
     else:
         with CpuActivityTiming() as timing:
             step_ms = wall_ms(sim.step, steps, device)
-        total, count = timing.total, timing.count
+        total = {name: sum(times) for name, times in timing.calls.items()}
+        count = {name: len(times) for name, times in timing.calls.items()}
     rows = [{"name": name, "ms_per_step": total[name] / steps, "calls_per_step": count[name] / steps}
             for name in total]
     sim.fluid.poisson.finish()
