@@ -168,3 +168,15 @@ def test_the_architecture_pages_structure_is_one_module_and_a_scene(tmp_path):
     assert 0 < shrunk.min() and shrunk.max() < 1.1 * shrunk.min(), (shrunk.min(), shrunk.max())
     assert np.abs(moved.mean(axis=0) - centre).max() < 1e-3 * shrunk.min()  # measured 3e-5 of it
     np.testing.assert_allclose(moved[:, 2], built[:, 2], rtol=0, atol=1e-15)  # in its plane, the box's mid-plane
+
+
+def test_a_second_builder_of_a_shipped_name_is_refused(tmp_path):
+    """A module beside the builders whose ``Builder`` takes a shipped builder's name: the registry
+    names it and the name, rather than one of the two hiding the other."""
+    (tmp_path / "other_tube.py").write_text("from zfwarp.structure.builders import Builder\n\n"
+                                            "BUILDER = Builder('tube', 'another tube', None, None)\n")
+    result = subprocess.run([sys.executable, "-c", WITH_BUILDER, str(tmp_path), "--help"], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode != 0
+    assert ("two structure builders are named 'tube', in zfwarp.structure.builders.other_tube and zfwarp.structure."
+            "builders.tube: expected one") in result.stderr, result.stderr

@@ -53,13 +53,16 @@ def link_spacing_cm(settings, scene) -> float:
 def _registry() -> dict[str, Builder]:
     """Every ``Builder`` of the package's modules, by name, the modules in alphabetical order (so
     the scene's documentation lists them in an order that does not depend on the file system)."""
-    found = {}
+    found, where = {}, {}
     for module in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        for value in vars(importlib.import_module(f"{__name__}.{module.name}")).values():
-            if isinstance(value, Builder):
-                if found.setdefault(value.name, value) is not value:
-                    raise ValueError(f"two structure builders are named {value.name!r}: expected one "
-                                     f"(zfwarp.structure.builders.{module.name} has the second)")
+        name = f"{__name__}.{module.name}"
+        for value in vars(importlib.import_module(name)).values():
+            if not isinstance(value, Builder):
+                continue
+            if found.setdefault(value.name, value) is not value:
+                raise ValueError(f"two structure builders are named {value.name!r}, in {where[value.name]} and "
+                                 f"{name}: expected one")
+            where.setdefault(value.name, name)
     return found
 
 
