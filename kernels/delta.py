@@ -169,13 +169,32 @@ def point_stencil_in(x: Any, a: int, grid: PointGrid, real: Any):
 
 
 @wp.func
+def ib4_weights(s: wp.float64, start: int):
+    """IB_4's four weights phi(s - i), i = start .. start + 3, from one square root: with r = s - (start + 1)
+    in [0, 1) the distances are 1 + r, r, 1 - r, 2 - r, and the root of phi's piece at each of them is
+    sqrt(1 + 4 r - 4 r^2), so the stencil needs one root instead of four (the roots were nearly all of
+    the CPU's weight evaluation). Equal to ``axis_weights`` to the rounding of the root's argument."""
+    r = s - d(float(start + 1))
+    q = wp.sqrt(d(1.0) + d(4.0) * r - d(4.0) * r * r)
+    w = weights5()
+    w[0] = (d(3.0) - d(2.0) * r - q) / d(8.0)
+    w[1] = (d(3.0) - d(2.0) * r + q) / d(8.0)
+    w[2] = (d(1.0) + d(2.0) * r + q) / d(8.0)
+    w[3] = (d(1.0) + d(2.0) * r - q) / d(8.0)
+    return w
+
+
+@wp.func
 def axis_stencil(x: Any, axis: int, half: int, grid: PointGrid, width: int, real: Any):
     """Along one axis, the first face and the rounded weights of ``point_stencil_in`` for the faces
-    at integer positions (``half`` 0: the faces normal to the axis) or at half-integers (1)."""
+    at integer positions (``half`` 0: the faces normal to the axis) or at half-integers (1); IB_4's
+    from ``ib4_weights``."""
     s = (d(x[axis]) - grid.origin[axis]) * grid.inv_h
     if half != 0:
         s = s - d(0.5)
     start = stencil_start(s, width)
+    if grid.kernel == IB_4:
+        return start, in_precision(ib4_weights(s, start), real)
     return start, in_precision(axis_weights(s, start, width, grid.kernel), real)
 
 
@@ -184,7 +203,7 @@ def point_weights(points: wp.array(dtype=Any), grid: PointGrid, starts: wp.array
                   weights: wp.array3d(dtype=Any)):
     """Each point's stencils for the CPU's transfers (``spread_weighted``, ``interpolate_weighted``):
     starts[p, a] and weights[p, 3 a + axis, :] are the first face and the weights of
-    ``point_stencil_in(points[p], a, ...)``, the same numbers; one thread a point, which evaluates
+    ``point_stencil_in(points[p], a, ...)`` (IB_4's to the rounding of ``ib4_weights``); one thread a point, which evaluates
     each axis's two staggerings once (6 weight sets a point instead of 9)."""
     p = wp.tid()
     x = points[p]

@@ -2,8 +2,8 @@
 
 ``interpolate`` evaluates the delta function; ``interpolate_sorted`` reads the weights that the
 step's sort of the same points stored (``binning.sorted_weights``), ``interpolate_weighted`` (the
-CPU's) those of ``delta.point_weights``: the same sums in the same order. Faces outside the grid are
-skipped.
+CPU's) those of ``delta.point_weights``: the same sums in the same order (of IB_4's weights to their
+rounding: ``delta.ib4_weights``). Faces outside the grid are skipped.
 """
 
 from typing import Any

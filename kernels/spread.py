@@ -245,7 +245,8 @@ def spread_weighted(
 ):
     """``spread`` from the stencils of ``delta.point_weights``, on the CPU only (its adds are plain
     read-modify-writes: one thread at a time). One thread a point; every face array receives its
-    adds in ``spread``'s order (the points in turn), so the sums are the same bits."""
+    adds in ``spread``'s order (the points in turn), so the sums are the same bits of the same weights
+    (IB_4's stored weights equal ``spread``'s to their rounding: ``delta.ib4_weights``)."""
     p = wp.tid()
     width = support_of(grid.kernel)
     inv_h3 = type(forces[p][0])(grid.inv_h * grid.inv_h * grid.inv_h)

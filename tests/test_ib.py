@@ -46,6 +46,29 @@ def test_device_kernels_match_the_formulas(device, kernel, reference):
     np.testing.assert_allclose(phi_values(kernel, r, device), reference(r), rtol=0, atol=1e-14)
 
 
+@pytest.mark.parametrize("kernel, reference", [("IB_4", _ib4_reference), ("IB_5", _ib5_reference),
+                                               ("BSPLINE_3", _bspline_reference)])
+def test_stored_stencils_match_the_formulas(device, kernel, reference):
+    """The stencils the CPU's transfers read (``delta.point_weights``; IB_4's from one root a stencil):
+    each point's first face and weights against the formula at every face's distance, to 1e-14 as
+    ``test_device_kernels_match_the_formulas`` (the distances' own rounding is ~2e-15 here)."""
+    grid = Grid((10, 11, 12), 1e-3, (-5e-3, -5.5e-3, 0.0))
+    rng = np.random.default_rng(7)
+    points = rng.uniform([-3e-3, -3e-3, 2e-3], [3e-3, 3e-3, 1e-2], size=(200, 3))
+    coupling = IBCoupling(grid, kernel, device)
+    stored = coupling.weigh(wp.array(points, dtype=wp.vec3d, device=device))
+    starts, weights = stored.starts.numpy(), stored.weights.numpy()
+    width = 5 if kernel == "IB_5" else 4
+    for a in range(3):
+        for axis in range(3):
+            s = (points[:, axis] - grid.origin_cm[axis]) / grid.h_cm - (0.0 if axis == a else 0.5)
+            faces = starts[:, a, axis][:, None] + np.arange(width)
+            np.testing.assert_array_less(np.abs(s[:, None] - faces), width / 2 + 1e-12)  # the nearest faces
+            np.testing.assert_allclose(weights[:, 3 * a + axis, :width], reference(s[:, None] - faces),
+                                       rtol=0, atol=1e-14)
+            assert np.all(weights[:, 3 * a + axis, width:] == 0.0)
+
+
 def test_ib5_has_three_continuous_derivatives_at_the_joins():
     """One-sided polynomial fits on each side of |r| = 0.5, 1.5, 2.5 agree up to the third derivative."""
     for join in (0.5, 1.5, 2.5):
