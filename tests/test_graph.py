@@ -220,3 +220,19 @@ def test_the_iteration_cap_and_a_non_finite_residual_are_solver_errors(device):
     solver.rhs.assign(b)
     with pytest.raises(SolverError, match="not finite after 0 CG iterations"):
         solver.solve()
+
+
+def test_a_device_readback_reads_a_copy_and_clears_the_device_array():
+    """The solve log's and the flux sums' reader (``DeviceReadback``): each read gives the values a
+    device write left (on the CPU through a view made once, so it must not be stale), as a copy that
+    a later clear or write leaves alone; clear zeroes the array the device reads."""
+    from zfwarp.config.device import DeviceReadback
+
+    array = wp.array([1.5, -2.0, 3.25], dtype=wp.float64, device="cpu")
+    values = DeviceReadback(array)
+    first = values.read()
+    array.fill_(7.0)
+    second = values.read()
+    values.clear()
+    assert first.tolist() == [1.5, -2.0, 3.25] and second.tolist() == [7.0, 7.0, 7.0]
+    assert array.numpy().tolist() == [0.0, 0.0, 0.0] and values.read().tolist() == [0.0, 0.0, 0.0]

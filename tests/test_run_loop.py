@@ -10,6 +10,7 @@ from test_stability import _ring, _ring_simulation
 import zfwarp
 from zfwarp.config.errors import Interrupted
 from zfwarp.timestepping import Callback, IterationInterval, Simulation, TimeInterval, WallTimeInterval
+from zfwarp.timestepping.schedules import EveryStop
 from zfwarp.timestepping.simulation import WallTimeLimit, WallTimeStop
 from zfwarp.timestepping.stability import StabilityMonitor
 
@@ -53,6 +54,21 @@ def test_a_callback_runs_on_its_schedule_with_the_state_of_its_step(tmp_path):
         reference.step()
         if n in seen["w"]:
             np.testing.assert_array_equal(seen["w"][n], reference.fluid.state.velocity[2].numpy(), err_msg=str(n))
+
+
+def test_the_loop_runs_to_the_next_stop_and_looks_only_there(tmp_path):
+    """Checks every 5 steps and a callback every 7 (the ring's outlet advances every step): the model
+    is stepped to each stop in one go, so what is due at every stop (``EveryStop``) runs only at the
+    stops, 5, 7, 10, 14, 15, 20, 21 and the end, 23, not after every step."""
+    seen = []
+    scene, model = _ring(tmp_path, bound=1e4)
+    assert model.outlet_every_steps == 1
+    sim = Simulation(model, stop_step=23, callbacks=[StabilityMonitor(1e4, every=5),
+                                                     Callback(lambda s: None, IterationInterval(7)),
+                                                     Callback(lambda s: seen.append(s.step), EveryStop())])
+    sim.run()
+    assert seen == [5, 7, 10, 14, 15, 20, 21, 23]
+    assert sim.record == model.last and model.step_count == 23
 
 
 def test_the_wall_time_limit_stops_with_a_checkpoint_that_resumes(tmp_path):

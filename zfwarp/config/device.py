@@ -170,6 +170,27 @@ class HostValues:
         self._slot = (slot + 1) % len(self._events)
 
 
+class DeviceReadback:
+    """A small device array the host reads and clears every step (the solve log, the flux sums):
+    on the CPU through its own memory, a view made once (with ``numpy()`` and ``zero_()`` instead,
+    the host's accounting of a captured step took 0.10-0.12 ms in the run loop, with the view
+    0.04); on CUDA by a copy and a memset."""
+
+    def __init__(self, array: wp.array):
+        self.array = array
+        self._view = None if array.device.is_cuda else array.numpy()
+
+    def read(self) -> np.ndarray:
+        """A host copy of the values now."""
+        return self.array.numpy() if self._view is None else self._view.copy()
+
+    def clear(self) -> None:
+        if self._view is None:
+            self.array.zero_()
+        else:
+            self._view.fill(0)
+
+
 def host_float64(arrays: dict[str, wp.array]) -> dict[str, np.ndarray]:
     """Float64 host copies of named device arrays."""
     return {name: a.numpy().astype(np.float64) for name, a in arrays.items()}

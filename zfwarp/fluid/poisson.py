@@ -28,6 +28,7 @@ import math
 import numpy as np
 import warp as wp
 
+from zfwarp.config.device import DeviceReadback
 from zfwarp.config.errors import ConfigError, SolverError
 from zfwarp.fluid.grid import Grid
 from zfwarp.fluid.multigrid import MultigridPreconditioner
@@ -110,6 +111,7 @@ class PressureSolver:
     def set_log_capacity(self, solves: int) -> None:
         """How many solves may be enqueued between two ``finish`` calls (the solve log's rows)."""
         self._log = wp.zeros((max(1, solves) + 1, 3), dtype=wp.float64, device=self.device)  # row 0: the count
+        self._log_values = DeviceReadback(self._log)
         self._log_launch = wp.launch(cg.cg_log, dim=1, inputs=[self._s, self._log],
                                      device=self.device, record_cmd=True)
 
@@ -206,14 +208,13 @@ class PressureSolver:
         """Read the outcome of every solve enqueued since the last call, keep each one's iterations
         and relative residual, and return the last one's iterations. A residual that is not finite,
         or the iteration cap reached above rtol, is a SolverError."""
-        log = self._log.numpy().copy()  # the count and the rows in one read-back (a copy: on the CPU
-        # numpy() is the array's own memory, which zero_ clears)
+        log = self._log_values.read()  # the count and the rows in one read-back
         count = int(log[0, 0])
         if count > log.shape[0] - 1:
             raise RuntimeError(f"pressure solver: {count} solves between two reads, more than the log's "
                                f"{log.shape[0] - 1} (set_log_capacity)")
-        self._log.zero_()
-        for iterations, rr, bb in log[1:count + 1]:
+        self._log_values.clear()
+        for iterations, rr, bb in log[1:count + 1].tolist():
             iterations = int(iterations)
             if not (math.isfinite(rr) and math.isfinite(bb)):
                 raise SolverError(f"pressure solve: the residual is not finite after {iterations} CG iterations "
@@ -230,7 +231,7 @@ class PressureSolver:
 
     def discard_unread(self) -> None:
         """Forget the solves enqueued since the last ``finish`` (a restored state replaces them)."""
-        self._log.zero_()
+        self._log_values.clear()
 
     def solve(self) -> int:
         """Solve in place; returns the number of CG iterations."""

@@ -34,7 +34,7 @@ import numpy as np
 import warp as wp
 
 from zfwarp.boundary.lumens import ConstantInlet, ConstantOutlet, inlet_from_scene, outlet_from_scene
-from zfwarp.config.device import host_float64
+from zfwarp.config.device import DeviceReadback, host_float64
 from zfwarp.config.errors import ConfigError
 from zfwarp.coupling.config import IBConfig
 from zfwarp.coupling.transfer import IBCoupling
@@ -130,6 +130,7 @@ class FSIModel:
         self.graphs = StepGraphs(self._enqueue_step, self.fluid.lumen_pressure, self.outlet_every_steps, self.device)
         self.block_graph_steps = 0  # steps run as blocks of one graph (``advance``), since this object was made
         self._fluxes = wp.zeros(3, dtype=wp.float64, device=self.device)
+        self._flux_sums = DeviceReadback(self._fluxes)
         self._block_steps = 0
         self._probe = wp.zeros_like(self._fluxes)  # fluxes_ml_s's sums, apart from the block's
         # the z-planes and masks of the fluxes, in the order of their slots: inlet, z = 0, outlet
@@ -236,11 +237,11 @@ class FSIModel:
         self._block_steps += 1
         q_in, q_plane, q_out = self.last.q_inlet_ml_s, self.last.q_plane_ml_s, self.last.q_outlet_ml_s
         if self._block_steps == self.outlet_every_steps:
-            q_in, q_plane, q_out = (float(q) / self._block_steps for q in self._fluxes.numpy())
+            q_in, q_plane, q_out = (q / self._block_steps for q in self._flux_sums.read().tolist())
             if self.graph:
                 iterations = self.fluid.poisson.finish()
             self.outlet.advance(self._block_steps * dt, q_out)
-            self._fluxes.zero_()
+            self._flux_sums.clear()
             self._block_steps = 0
         self.last = StepRecord(iterations, p_v, p_ao, q_in, q_plane, q_out)
         return self.last

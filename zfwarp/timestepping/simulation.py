@@ -11,8 +11,10 @@ anything on a schedule of steps, is due (before anything reads the device, so no
 reaches an output); runs each writer, then each callback, that is due; then each writer that
 ``saves_state`` (the checkpointer) if it is due, the run has ended or a stop was asked for (SIGINT,
 SIGTERM, or a callback's ``request_stop``, as the wall-time limit's); and stops where asked. Between
-two stops the model runs as many steps as it likes at once (captured outlet blocks), since nothing
-reads the device there.
+two stops the model runs the steps as it likes (captured outlet blocks, or one step after another),
+since nothing reads the device there: a stop is at the next step anything is due at (the stability
+check's every few steps among them), and what has no step of its own (``EveryStop``, a wall-time
+schedule, a signal) is looked at there.
 """
 
 from __future__ import annotations
@@ -126,12 +128,16 @@ class Simulation:
             with signals as stop:
                 n = model.step_count
                 while n < self.stop_step:
+                    stop_at = self._next_stop(n)
                     try:
-                        records = model.advance(self._next_stop(n) - n)
+                        # to the stop in one go: what is due is looked for only there, and between
+                        # stops the host's part of a step is only the model's own
+                        while n < stop_at:
+                            records = model.advance(stop_at - n)
+                            n += len(records)
                     except SolverError as err:
                         raise InstabilityError(f"unstable at step {model.step_count}, t = {model.time_s:.6g} s: "
                                                f"{err}") from None
-                    n += len(records)
                     self.record = records[-1]
                     due = [item for item in (*looking, *self.callbacks) if item.schedule.due(n)]
                     # what is due at every stop (the progress line) only looks: it asks for no check
