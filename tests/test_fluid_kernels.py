@@ -145,23 +145,31 @@ def test_the_ghost_faces_are_those_whose_stencil_leaves_the_arrays_or_nears_the_
         assert {tuple(f) for f in ghost_faces(cell_flags(fluid), a)} == expected, a
 
 
+def _solver_with_solids_lumens_and_damping(precision, seed):
+    """A CPU fluid solver in GRID with solid cells, disc lumens at both ends and random damping, and
+    the generator that drew the damping (to draw the fields from next)."""
+    from zfwarp.fluid.boundary import cell_flags
+
+    fluid = np.ones(GRID.shape, dtype=bool)
+    fluid[0, :3] = fluid[4:, 5:, 2:6] = False
+    lo, hi = _lumens()
+    rng = np.random.default_rng(seed)
+    damping = tuple(rng.uniform(0.0, 50.0, GRID.face_shape(a)) for a in range(3))
+    solver = FluidSolver(GRID, FluidBoundary(lo & fluid[:, :, 0], hi & fluid[:, :, -1], flags=cell_flags(fluid),
+                                             damping=damping), 1.0, 0.04, precision, "cpu",
+                         PressureSolverConfig(rtol=1e-6))
+    return solver, rng
+
+
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_the_cpu_listed_momentum_faces_are_the_ghost_kernel_bit_for_bit(precision):
     """``momentum_predict_listed`` (the CPU's, from ``ghost_stencil_table``) gives the bits of
     ``momentum_predict_ghost`` at every listed face, in a box with solid cells, disc lumens at both
     ends and damping, from a random velocity field (the first step's weights and a later one's)."""
-    from zfwarp.fluid.boundary import cell_flags
     from zfwarp.fluid.solver import AXES
     from zfwarp.kernels import momentum
 
-    fluid = np.ones(GRID.shape, dtype=bool)
-    fluid[0, :3] = fluid[4:, 5:, 2:6] = False
-    lo, hi = _lumens()
-    rng = np.random.default_rng(5)
-    damping = tuple(rng.uniform(0.0, 50.0, GRID.face_shape(a)) for a in range(3))
-    solver = FluidSolver(GRID, FluidBoundary(lo & fluid[:, :, 0], hi & fluid[:, :, -1], flags=cell_flags(fluid),
-                                             damping=damping), 1.0, 0.04, precision, "cpu",
-                         PressureSolverConfig(rtol=1e-6))
+    solver, rng = _solver_with_solids_lumens_and_damping(precision, seed=5)
     assert solver._ghost_tables is not None
     for a, q in enumerate(solver.state.velocity):
         q.assign(rng.standard_normal(q.shape).astype(solver.np_real))
@@ -197,18 +205,10 @@ def test_the_cpu_column_kernels_are_the_per_face_kernels_bit_for_bit(precision):
     GPU runs (a face or cell a thread): the predictor (with damping), the Poisson right-hand side
     and the projection (keeping the step's mean), from random fields in a box with solid cells and
     lumens."""
-    from zfwarp.fluid.boundary import cell_flags
     from zfwarp.fluid.solver import AXES
     from zfwarp.kernels import momentum, projection
 
-    fluid = np.ones(GRID.shape, dtype=bool)
-    fluid[0, :3] = fluid[4:, 5:, 2:6] = False
-    lo, hi = _lumens()
-    rng = np.random.default_rng(6)
-    damping = tuple(rng.uniform(0.0, 50.0, GRID.face_shape(a)) for a in range(3))
-    solver = FluidSolver(GRID, FluidBoundary(lo & fluid[:, :, 0], hi & fluid[:, :, -1], flags=cell_flags(fluid),
-                                             damping=damping), 1.0, 0.04, precision, "cpu",
-                         PressureSolverConfig(rtol=1e-6))
+    solver, rng = _solver_with_solids_lumens_and_damping(precision, seed=6)
     random = lambda shape: wp.array(rng.standard_normal(shape).astype(solver.np_real), device="cpu")  # noqa: E731
     q = [random(GRID.face_shape(a)).flatten() for a in range(3)]
     step = solver.fluid_step(1.0e-5, (1.5, -0.5))
