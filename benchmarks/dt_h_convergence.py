@@ -7,7 +7,7 @@ dt = 4e-6 s), and what its closed phase's backflow is made of.
 Each RUN is a run directory of ``zfwarp simulate`` (summary.json with the closure and the closed phase's
 mechanics, structure.h5 with snapshots through the closed phase); h25um and h16um are the default scene
 at 25 and 16 um (N scaled with h) at dt = 4e-6 s, beside dt4e-6 at 20 um. Other labels enter only the
-closed phase's volumes. Writes FOLDER/LABEL/ (the run's summary.json, run.log, mechanics_closed_phase.csv,
+closed phase's volumes. Writes FOLDER/LABEL/ (the run's summary.json, mechanics_closed_phase.csv,
 and closed_phase_volume.json: the backflow through the annulus against the volume the leaflets' own
 motion displaces), FOLDER/convergence.{md,json}: every reported metric at each run, its changes, the
 observed order of each three-run sequence and its Richardson estimate where the changes are monotone,
@@ -247,7 +247,7 @@ def main(argv=None) -> int:
         summaries[label] = summary
         dest = args.out / label
         dest.mkdir(parents=True, exist_ok=True)
-        for name in ("summary.json", "run.log", "mechanics_closed_phase.csv"):
+        for name in ("summary.json", "mechanics_closed_phase.csv"):
             shutil.copy(run_dir / name, dest / name)
         volumes[label] = closed_phase_volume(run_dir, summary)
         (dest / "closed_phase_volume.json").write_text(json.dumps(volumes[label], indent=1) + "\n")
